@@ -1,0 +1,135 @@
+"""The base class of every leaf: declared parameters, robot binding and failure evidence."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import py_trees
+
+from bt_cable.errors import BackendError
+from bt_cable.params import Param, resolve_params
+from bt_cable.robots.interface import Cell
+
+Status = py_trees.common.Status
+
+
+@dataclass
+class LeafOutcome:
+    """What a leaf reported when it finished.
+
+    Attributes:
+        status: SUCCESS or FAILURE.
+        reason: Why (for failures, the cause; for successes, a short summary).
+        evidence: Measured values [SI] that support the reason.
+        time: Backend clock time when it finished [s].
+    """
+
+    status: Status
+    reason: str
+    evidence: dict[str, float] = field(default_factory=dict)
+    time: float = 0.0
+
+
+class Leaf(py_trees.behaviour.Behaviour):  # type: ignore[misc]
+    """A behaviour-tree leaf over the robot abstraction.
+
+    Lifecycle (py_trees contract): `__init__` stores parameters only (enough to draw
+    the tree offline); `setup(robot=cell)` binds the robot abstraction; `initialise`
+    starts an activation (subclasses override `start`); `update` never blocks
+    (subclasses override `step`); `terminate` stops what the leaf commanded
+    (subclasses override `halt`).
+
+    Subclasses set `PARAMS` and call `self.succeed(...)` / `self.fail(...)` from
+    `step` to finish with a reason and evidence.
+    """
+
+    NODE_TYPE: ClassVar[str] = ""
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+
+    def __init__(self, name: str, params: Mapping[str, Any] | None = None) -> None:
+        super().__init__(name=name)
+        self._base_params: dict[str, Any] = resolve_params(self.PARAMS, params or {})
+        self._overrides: dict[str, Any] = {}
+        self._robot: Cell | None = None
+        self.outcome: LeafOutcome | None = None
+        self.measurements: dict[str, float] = {}
+        self.started_at: float | None = None
+
+    # -- parameters -----------------------------------------------------------------
+    @property
+    def params(self) -> dict[str, Any]:
+        """Effective parameters [SI]: declared values with any active overrides."""
+        return {**self._base_params, **self._overrides}
+
+    def set_overrides(self, overrides: Mapping[str, Any]) -> None:
+        """Replace the active overrides (already-parsed SI values); {} restores the base."""
+        unknown = set(overrides) - set(self._base_params)
+        if unknown:
+            raise KeyError(f"{self.name}: unknown parameter(s) {sorted(unknown)}")
+        self._overrides = dict(overrides)
+
+    # -- robot binding ----------------------------------------------------------------
+    def setup(self, **kwargs: Any) -> None:
+        robot = kwargs.get("robot")
+        if robot is None:
+            raise BackendError(f"{self.name}: setup() needs robot=<Cell>")
+        self._robot = robot
+
+    @property
+    def robot(self) -> Cell:
+        if self._robot is None:
+            raise BackendError(f"{self.name}: leaf used before setup(robot=...)")
+        return self._robot
+
+    def now(self) -> float:
+        return self.robot.clock.now()
+
+    # -- lifecycle --------------------------------------------------------------------
+    def initialise(self) -> None:
+        self.outcome = None
+        self.measurements = {}
+        self.started_at = self.now()
+        self.feedback_message = ""
+        self.start()
+
+    def update(self) -> Status:
+        if self.outcome is not None:
+            return self.outcome.status
+        return self.step()
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID:
+            self.halt()
+
+    def elapsed(self) -> float:
+        """Backend time since this activation started [s]."""
+        return self.now() - (self.started_at if self.started_at is not None else self.now())
+
+    # -- for subclasses -----------------------------------------------------------------
+    def start(self) -> None:
+        """Begin an activation (send the first commands)."""
+
+    def step(self) -> Status:
+        """One non-blocking tick; return RUNNING or finish with succeed()/fail()."""
+        raise NotImplementedError
+
+    def halt(self) -> None:
+        """Stop whatever this leaf commanded (called when interrupted)."""
+
+    def measure(self, **values: float) -> None:
+        """Record measured values for the tick log."""
+        self.measurements.update({k: float(v) for k, v in values.items()})
+
+    def succeed(self, summary: str = "", **evidence: float) -> Status:
+        self.measure(**evidence)
+        self.outcome = LeafOutcome(Status.SUCCESS, summary, dict(self.measurements), self.now())
+        self.feedback_message = summary
+        return Status.SUCCESS
+
+    def fail(self, reason: str, **evidence: float) -> Status:
+        self.measure(**evidence)
+        self.outcome = LeafOutcome(Status.FAILURE, reason, dict(self.measurements), self.now())
+        self.feedback_message = reason
+        return Status.FAILURE

@@ -1,0 +1,228 @@
+"""The robot abstraction that leaves program against; sim and hardware implement it.
+
+Every call here returns immediately. Motions are commands that the backend executes
+while time passes (`Cell.advance`); leaves poll their progress on later ticks.
+
+Frames: `world` is the cell base; each arm's `tool` frame has +z along the tool axis
+(the chopstick prongs, or the transceiver's insertion direction); the target port's
+frame has its origin at the centre of the port opening, +z pointing into the switch
+(the insertion direction), +x horizontal to the right as seen from the robot and +y
+up.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import numpy.typing as npt
+
+from bt_cable.robots.pose import Pose
+
+Array = npt.NDArray[np.float64]
+
+
+class Clock(abc.ABC):
+    """The backend's clock: sim time in sim, a monotonic clock on hardware."""
+
+    @abc.abstractmethod
+    def now(self) -> float:
+        """Current time [s]."""
+
+
+class MotionState(Enum):
+    """Progress of the last motion command given to an arm."""
+
+    IDLE = "idle"  # no command yet, or stopped
+    MOVING = "moving"  # tracking a pose target or a twist
+    REACHED = "reached"  # pose target reached within tolerance
+    FAULT = "fault"  # the arm cannot move: see Arm.fault()
+
+
+@dataclass(frozen=True)
+class Fault:
+    """Why an arm, tool or sensor cannot continue.
+
+    Attributes:
+        reason: Short human-readable cause ("protective stop", "IK infeasible", ...).
+        evidence: Measured values that support the reason.
+    """
+
+    reason: str
+    evidence: dict[str, float] = field(default_factory=dict)
+
+
+class Arm(abc.ABC):
+    """A 6-DoF arm commanded by Cartesian motion of its tool frame."""
+
+    name: str
+
+    @abc.abstractmethod
+    def tool_pose(self) -> Pose:
+        """Measured pose of the tool frame in the world frame (T_world_tool)."""
+
+    @abc.abstractmethod
+    def move_tool(self, target_world: Pose, *, linear_speed: float,
+                  angular_speed: float) -> None:
+        """Start a straight-line Cartesian motion of the tool frame to `target_world`.
+
+        Args:
+            target_world: Goal pose of the tool frame in the world frame.
+            linear_speed: Maximum TCP speed along the path [m/s].
+            angular_speed: Maximum tool rotation speed [rad/s].
+
+        Replaces any previous command. Progress is read from `motion_state()`.
+        """
+
+    @abc.abstractmethod
+    def servo_twist(self, twist_tool: Array) -> None:
+        """Command a tool velocity [vx, vy, vz, wx, wy, wz] in the tool frame [m/s, rad/s].
+
+        Held until the next command; a zero twist holds the current pose.
+        """
+
+    @abc.abstractmethod
+    def motion_state(self) -> MotionState:
+        """Progress of the current command."""
+
+    @abc.abstractmethod
+    def wrench_tool(self) -> Array:
+        """Measured external wrench at the TCP, in the tool frame [N, N*m].
+
+        Sign convention: the force the environment applies to the tool. Pushing the
+        tool forward against an obstacle along +z reads a negative Fz.
+        """
+
+    @abc.abstractmethod
+    def stop(self) -> None:
+        """Stop moving and hold position (decelerating within the arm's limits)."""
+
+    @abc.abstractmethod
+    def fault(self) -> Fault | None:
+        """Why the arm cannot move (protective stop, lost link, IK infeasible), or None."""
+
+
+class ChopstickTool(abc.ABC):
+    """The two-prong chopstick tool on a servo hinge (paper IV-A)."""
+
+    prong_length: float  # [m]
+
+    @abc.abstractmethod
+    def set_opening(self, angle: float, *, speed: float) -> None:
+        """Start opening or closing the prongs to `angle` [rad] at `speed` [rad/s]."""
+
+    @abc.abstractmethod
+    def opening(self) -> float:
+        """Measured opening angle [rad]."""
+
+    @abc.abstractmethod
+    def target_opening(self) -> float:
+        """Commanded opening angle [rad]."""
+
+    @abc.abstractmethod
+    def fault(self) -> Fault | None:
+        """Servo fault (timeout, overload), or None."""
+
+
+class Gripper(abc.ABC):
+    """A parallel gripper (Robotiq 2F-85) holding the transceiver."""
+
+    @abc.abstractmethod
+    def grip(self, *, force: float) -> None:
+        """Close with at most `force` [N]."""
+
+    @abc.abstractmethod
+    def release(self) -> None:
+        """Open fully."""
+
+    @abc.abstractmethod
+    def width(self) -> float:
+        """Measured finger separation [m]."""
+
+    @abc.abstractmethod
+    def is_holding(self) -> bool:
+        """True when an object is detected between the fingers."""
+
+    @abc.abstractmethod
+    def fault(self) -> Fault | None:
+        """Gripper fault, or None."""
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One camera capture with a cable segmentation.
+
+    Attributes:
+        rgb: HxWx3 uint8 image.
+        cable_mask: HxW bool, True where a cable is seen.
+        ignore_mask: HxW bool, True on pixels that must not count as occlusion
+            (the target port's own cable when the port is occupied), or None.
+        intrinsics: 3x3 pinhole matrix K [px].
+        camera_pose: T_world_camera; the camera looks along its +z, +x right, +y down.
+        timestamp: Backend clock time of the capture [s].
+    """
+
+    rgb: npt.NDArray[np.uint8]
+    cable_mask: npt.NDArray[np.bool_]
+    ignore_mask: npt.NDArray[np.bool_] | None
+    intrinsics: Array
+    camera_pose: Pose
+    timestamp: float
+
+
+class Camera(abc.ABC):
+    """A wrist camera with cable segmentation."""
+
+    @abc.abstractmethod
+    def capture(self) -> CameraFrame:
+        """Render or grab one frame now (may take milliseconds, never blocks on motion)."""
+
+
+@dataclass(frozen=True)
+class PortInfo:
+    """The target port as the robot believes it to be.
+
+    Attributes:
+        pose_world: T_world_port (nominal; on hardware and in noisy sim, off by the
+            calibration error).
+        width: Port opening width along port x [m].
+        height: Port opening height along port y [m].
+        occupied: True when a transceiver and its cable are plugged in.
+    """
+
+    pose_world: Pose
+    width: float
+    height: float
+    occupied: bool
+
+
+class Cell(abc.ABC):
+    """A complete cell: two arms, their tools, the camera, the clock and the task."""
+
+    clock: Clock
+    chopstick_arm: Arm
+    chopstick: ChopstickTool
+    gripper_arm: Arm
+    gripper: Gripper
+    camera: Camera
+
+    @abc.abstractmethod
+    def target_port(self) -> PortInfo:
+        """The port to clear and insert into."""
+
+    @abc.abstractmethod
+    def advance(self, dt: float) -> None:
+        """Let `dt` [s] of backend time pass (sim: step physics; hardware: wait)."""
+
+    @abc.abstractmethod
+    def health(self) -> Fault | None:
+        """A cell-level fault that ends the run (diverged physics, lost link), or None."""
+
+    @abc.abstractmethod
+    def safe_stop(self) -> None:
+        """Stop every actuator safely; must be callable at any time, more than once."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources (renderers, sockets)."""
