@@ -33,6 +33,12 @@ class Dimension(Enum):
     def units(self) -> tuple[str, ...]:
         return tuple(_UNITS[self])
 
+    @property
+    def noun(self) -> str:
+        """The dimension's name with its indefinite article ("a length", "an angle")."""
+        word = self.value.replace("_", " ")
+        return f"{'an' if word[0] in 'aeiou' else 'a'} {word}"
+
 
 _SI_UNIT: dict[Dimension, str] = {
     Dimension.LENGTH: "m",
@@ -76,14 +82,14 @@ def parse_quantity(value: Any, dimension: Dimension) -> float:
     A bare number is taken as SI. Raises ParameterError naming the accepted units.
     """
     if isinstance(value, bool):
-        raise ParameterError(f"expected a {dimension.value}, got a boolean")
+        raise ParameterError(f"expected {dimension.noun}, got a boolean")
     if isinstance(value, int | float):
         result = float(value)
     elif isinstance(value, str):
         match = _QUANTITY.match(value)
         if match is None:
             raise ParameterError(
-                f"expected a {dimension.value} such as '5 {dimension.units[-1]}', got {value!r}"
+                f"expected {dimension.noun} such as '5 {dimension.units[-1]}', got {value!r}"
             )
         number, unit = float(match.group(1)), match.group(2)
         if unit == "":
@@ -95,17 +101,18 @@ def parse_quantity(value: Any, dimension: Dimension) -> float:
                 accepted = ", ".join(table)
                 if other is not None:
                     raise ParameterError(
-                        f"unit '{unit}' is a {other.value}, expected a {dimension.value} "
+                        f"unit '{unit}' is {other.noun}, expected {dimension.noun} "
                         f"(units: {accepted})"
                     )
                 raise ParameterError(
-                    f"unknown unit '{unit}' for a {dimension.value} (units: {accepted})"
+                    f"unknown unit '{unit}' for {dimension.noun} (units: {accepted})"
                 )
             result = number * table[unit]
     else:
-        raise ParameterError(f"expected a {dimension.value}, got {type(value).__name__}")
+        raise ParameterError(f"expected {dimension.noun}, got {type(value).__name__}")
     if not math.isfinite(result):
-        raise ParameterError(f"expected a finite {dimension.value}, got {value!r}")
+        word = dimension.value.replace("_", " ")
+        raise ParameterError(f"expected a finite {word}, got {value!r}")
     return result
 
 
@@ -200,7 +207,7 @@ def _fmt(value: float, param: Param) -> str:
 def resolve_params(
     declared: Sequence[Param], given: Mapping[str, Any]
 ) -> dict[str, Any]:
-    """Parse `given` against `declared`, filling defaults; raises ParameterError on the first problem.
+    """Parse `given` against `declared` with defaults; ParameterError on the first problem.
 
     The tree loader validates with locations first; this is the programmatic path.
     """

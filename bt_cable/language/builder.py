@@ -1,0 +1,74 @@
+"""TreeSpec to py_trees behaviours, each carrying its NodeMeta as `bt_meta`."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import py_trees
+
+from bt_cable.errors import RegistryError
+from bt_cable.language.meta import NodeMeta
+from bt_cable.language.spec import NodeSpec, TreeSpec
+from bt_cable.registry import Category, Registry
+
+Behaviour = py_trees.behaviour.Behaviour
+
+
+def build_tree(spec: TreeSpec, registry: Registry | None = None) -> Behaviour:
+    """Build fresh py_trees behaviours for a loaded tree.
+
+    Leaves are built as `LeafClass(name=display_name, params=<SI dict>)`, composites and
+    decorators through their registered factories. Every behaviour gets `bt_meta`.
+
+    Args:
+        spec: A tree from `load_tree`.
+        registry: The node types to build with; default: the one the tree was loaded with.
+
+    Returns:
+        The root behaviour.
+    """
+    return build_node(spec.root, registry if registry is not None else spec.registry)
+
+
+def build_node(node: NodeSpec, registry: Registry, path: str = "") -> Behaviour:
+    """Build one node and its descendants; `path` is the node's tree path (default "/name")."""
+    path = path or f"/{node.name}"
+    node_type = registry.get(node.node_type)
+    if node_type.category is not node.category:
+        raise RegistryError(
+            f"node type '{node.node_type}' is a {node_type.category.value} in this registry, "
+            f"but the tree was loaded with it as a {node.category.value}"
+        )
+    params: dict[str, Any] = dict(node.params)
+    if node.category is Category.LEAF:
+        behaviour = node_type.factory(name=node.name, params=params)
+    else:
+        segments = child_segments(node.children)
+        children = [
+            build_node(child, registry, f"{path}/{segment}")
+            for child, segment in zip(node.children, segments, strict=True)
+        ]
+        behaviour = node_type.factory(name=node.name, params=params, children=children)
+    behaviour.bt_meta = NodeMeta(
+        node_type=node.node_type,
+        category=node.category,
+        node_id=node.node_id,
+        params=params,
+        location=node.location,
+        path=path,
+    )
+    return behaviour
+
+
+def child_segments(children: tuple[NodeSpec, ...]) -> list[str]:
+    """Path segments of siblings: the display name, with `#k` where siblings share one."""
+    totals = Counter(child.name for child in children)
+    seen: Counter[str] = Counter()
+    segments = []
+    for child in children:
+        seen[child.name] += 1
+        segments.append(
+            f"{child.name}#{seen[child.name]}" if totals[child.name] > 1 else child.name
+        )
+    return segments

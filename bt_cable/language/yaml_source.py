@@ -1,0 +1,163 @@
+"""YAML text to a small located node tree (every value knows its 1-based file:line:col)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from bt_cable.errors import Diagnostic, Location
+
+
+@dataclass(frozen=True)
+class YScalar:
+    """A scalar with its Python value (str, int, float, bool, None, ...)."""
+
+    value: Any
+    loc: Location
+
+
+@dataclass(frozen=True)
+class YMapping:
+    """A mapping; keys are scalars, kept in file order (duplicates already reported)."""
+
+    items: tuple[tuple[YScalar, YNode], ...]
+    loc: Location
+
+    def get(self, key: str) -> YNode | None:
+        for k, v in self.items:
+            if k.value == key:
+                return v
+        return None
+
+    def key(self, key: str) -> YScalar | None:
+        for k, _ in self.items:
+            if k.value == key:
+                return k
+        return None
+
+    def keys(self) -> list[Any]:
+        return [k.value for k, _ in self.items]
+
+
+@dataclass(frozen=True)
+class YSequence:
+    """A sequence of nodes."""
+
+    items: tuple[YNode, ...]
+    loc: Location
+
+
+YNode = YScalar | YMapping | YSequence
+
+
+def describe(node: YNode) -> str:
+    """A short description of a node for messages: "a list", "a mapping", "5", "'x'"."""
+    if isinstance(node, YMapping):
+        return "a mapping"
+    if isinstance(node, YSequence):
+        return "a list"
+    if node.value is None:
+        return "nothing (null)"
+    return repr(node.value)
+
+
+def plain(node: YNode) -> Any:
+    """The node as plain Python data (dicts, lists, scalars)."""
+    if isinstance(node, YScalar):
+        return node.value
+    if isinstance(node, YSequence):
+        return [plain(item) for item in node.items]
+    return {k.value: plain(v) for k, v in node.items}
+
+
+def _short_tag(tag: str) -> str:
+    return "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+
+
+def _loc(file: str, mark: Any) -> Location:
+    return Location(file, mark.line + 1, mark.column + 1)
+
+
+class _Converter:
+    """Turns composed yaml nodes into Y* nodes, collecting diagnostics."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+        self.diagnostics: list[Diagnostic] = []
+        self._constructor = yaml.constructor.SafeConstructor()
+
+    def convert(self, node: yaml.Node) -> YNode:
+        loc = _loc(self.file, node.start_mark)
+        if isinstance(node, yaml.ScalarNode):
+            try:
+                value = self._constructor.construct_object(node, deep=True)
+            except yaml.YAMLError:
+                self.diagnostics.append(
+                    Diagnostic(loc, f"unsupported YAML tag '{_short_tag(node.tag)}' (use plain "
+                               "values)")
+                )
+                value = node.value
+            return YScalar(value, loc)
+        if isinstance(node, yaml.SequenceNode):
+            return YSequence(tuple(self.convert(item) for item in node.value), loc)
+        if isinstance(node, yaml.MappingNode):
+            items: list[tuple[YScalar, YNode]] = []
+            seen: dict[Any, Location] = {}
+            for key_node, value_node in node.value:
+                # Keys are names: keep their text, so `on:` or `1:` are not read as bool/int.
+                key = (YScalar(key_node.value, _loc(self.file, key_node.start_mark))
+                       if isinstance(key_node, yaml.ScalarNode) else self.convert(key_node))
+                value = self.convert(value_node)
+                if not isinstance(key, YScalar):
+                    self.diagnostics.append(
+                        Diagnostic(key.loc, "a mapping key must be a plain name, not "
+                                   f"{describe(key)}")
+                    )
+                    continue
+                try:
+                    first = seen.get(key.value)
+                except TypeError:  # unhashable scalar (cannot happen for safe scalars)
+                    first = None
+                if first is not None:
+                    self.diagnostics.append(
+                        Diagnostic(key.loc, f"duplicate key '{key.value}' (first at "
+                                   f"{first.line}:{first.column})")
+                    )
+                    continue
+                seen[key.value] = key.loc
+                items.append((key, value))
+            return YMapping(tuple(items), loc)
+        raise TypeError(f"unexpected yaml node {type(node).__name__}")  # pragma: no cover
+
+
+def parse_yaml(text: str, file: str) -> tuple[YNode | None, list[Diagnostic]]:
+    """Parse one YAML document.
+
+    Args:
+        text: The file's contents.
+        file: The file name used in locations.
+
+    Returns:
+        The located root node (None for an empty or unparsable document) and the
+        problems found (syntax errors, unsupported tags, duplicate keys).
+    """
+    try:
+        composed = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        loc = _loc(file, mark) if mark is not None else Location(file, 1, 1)
+        message = f"invalid YAML: {error.problem or error.context}"
+        if error.context and error.problem and error.problem.startswith("but "):
+            message = f"invalid YAML: {error.context}, {error.problem}"
+        elif error.context and error.problem and error.context_mark is not None:
+            where = _loc(file, error.context_mark)
+            message += f" ({error.context} started at {where.line}:{where.column})"
+        return None, [Diagnostic(loc, message)]
+    except yaml.YAMLError as error:
+        return None, [Diagnostic(Location(file, 1, 1), f"invalid YAML: {error}")]
+    if composed is None:
+        return None, []
+    converter = _Converter(file)
+    return converter.convert(composed), converter.diagnostics
