@@ -100,7 +100,9 @@ class Leaf(py_trees.behaviour.Behaviour):  # type: ignore[misc]
         return self.step()
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID:
+        # py_trees also sends INVALID to children that finished long ago when a parent
+        # resets; only an activation that is still running has anything to stop.
+        if new_status == Status.INVALID and self.status == Status.RUNNING:
             self.halt()
 
     def elapsed(self) -> float:

@@ -7,7 +7,7 @@ Frames: `world` is the cell base; each arm's `tool` frame has +z along the tool 
 (the chopstick prongs, or the transceiver's insertion direction); the target port's
 frame has its origin at the centre of the port opening, +z pointing into the switch
 (the insertion direction), +x horizontal to the right as seen from the robot and +y
-up.
+down (right-handed, like the camera/image convention: "up" is port -y).
 """
 
 from __future__ import annotations

@@ -1,0 +1,257 @@
+"""The chopstick arm's motion primitives (paper IV-B): MoveToPort, Insert, Rotate, Comb, Withdraw.
+
+Frames: the chopstick tool frame has +z along the prongs (origin at the prong tips)
+and the prongs open along tool x. Directions in the port plane follow the port frame of
+`bt_cable.robots.interface` (+x right, +y down as seen from the robot; up is -y).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bt_cable.leaves.common import cm, deg
+from bt_cable.leaves.motion import MotionPlan, ToolMotionLeaf, axial_travel, off_axis
+from bt_cable.params import Dimension, Kind, Param
+from bt_cable.registry import register_leaf
+from bt_cable.robots.pose import Pose, rotation_log
+
+#: The prongs count as closed below this opening [rad].
+CLOSED_TOLERANCE = math.radians(2.0)
+#: Least progress per stall window for linear motions [m] and rotations [rad].
+MIN_LINEAR_PROGRESS = 1e-3
+MIN_ANGULAR_PROGRESS = math.radians(1.0)
+#: Rotation speed used while translating, and translation speed while rotating.
+HOLD_ANGULAR_SPEED = math.radians(30.0)
+HOLD_LINEAR_SPEED = 0.02
+
+#: Lateral directions in the port frame.
+PORT_DIRECTIONS: dict[str, tuple[float, float]] = {
+    "left": (-1.0, 0.0),
+    "right": (1.0, 0.0),
+    "up": (0.0, -1.0),
+    "down": (0.0, 1.0),
+}
+
+
+def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
+    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
+
+
+def _speed(default: float, lo: float = 1e-3, hi: float = 0.1,
+           doc: str = "TCP speed [m/s]") -> Param:
+    return Param("speed", doc, Kind.QUANTITY, Dimension.SPEED, default, lo, hi)
+
+
+def _min_linear_progress(speed: float) -> float:
+    return min(MIN_LINEAR_PROGRESS, 0.25 * speed)
+
+
+def _min_angular_progress(speed: float) -> float:
+    return min(MIN_ANGULAR_PROGRESS, 0.25 * speed)
+
+
+def pre_insert_pose(pose_world_port: Pose, standoff: float, lateral: float, vertical: float,
+                    roll: float = 0.0) -> Pose:
+    """Tool pose in front of the port: tool +z along port +z, `standoff` before the port plane.
+
+    Args:
+        pose_world_port: T_world_port.
+        standoff: Distance of the tool origin before the port plane [m].
+        lateral: Offset along port x [m].
+        vertical: Offset along port y [m].
+        roll: Tool rotation about its +z relative to the port frame [rad].
+    """
+    return (pose_world_port.translated_local([lateral, vertical, -standoff])
+            .rotated_local([0.0, 0.0, 1.0], roll))
+
+
+def _signed_roll(start: Pose, current: Pose) -> float:
+    """Rotation [rad] of `current` relative to `start` about the start tool +z."""
+    return float(rotation_log(start.rotation.T @ current.rotation)[2])
+
+
+@register_leaf("MoveToPort")
+class MoveToPort(ToolMotionLeaf):
+    """Move the chopstick to the pre-insert pose in front of the target port.
+
+    The tool +z is aligned with the port +z (into the switch), its origin `standoff`
+    before the port plane and offset by `lateral` (port x) and `vertical` (port y);
+    `roll` turns the prongs' opening direction about the tool axis.
+    """
+
+    ARM = "chopstick_arm"
+    PARAMS = (
+        _length("standoff", "tool tip distance before the port plane [m]", 0.12, 0.02, 0.5),
+        _length("lateral", "offset along port x (right) [m]", 0.0, -0.1, 0.1),
+        _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
+        Param("roll", "tool rotation about its axis from the port frame [rad]",
+              Kind.QUANTITY, Dimension.ANGLE, 0.0, -math.pi, math.pi),
+        _speed(0.05, hi=0.25),
+        Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
+              Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0), math.radians(90.0)),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan:
+        p = self.params
+        self._target = pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
+                                       p["lateral"], p["vertical"], p["roll"])
+        distance, _ = start.error_to(self._target)
+        self._speeds = (p["speed"], p["angular_speed"])
+        # Stall measure: nominal time to go [s]; it must shrink by 0.1 s per window.
+        return MotionPlan(self._target, distance, p["speed"], p["angular_speed"], 0.1)
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return start.error_to(self._target)[0] - current.error_to(self._target)[0]
+
+    def stall_measure(self, start: Pose, current: Pose) -> float:
+        def to_go(pose: Pose) -> float:
+            distance, angle = pose.error_to(self._target)
+            return distance / self._speeds[0] + angle / self._speeds[1]
+
+        return to_go(start) - to_go(current)
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        distance, angle = current.error_to(self._target)
+        return {"distance_to_go": distance, "angle_to_go": angle}
+
+    def describe_reached(self, progress: float) -> str:
+        return f"at the pre-insert pose {cm(self.params['standoff'])} before the port"
+
+
+@register_leaf("Insert")
+class Insert(ToolMotionLeaf):
+    """Insert the closed chopsticks along the tool axis by `depth`, sliding between cables.
+
+    Refuses to start with open prongs, or when the tip would come closer than
+    `face_clearance` to the switch face (the nominal port plane).
+    """
+
+    ARM = "chopstick_arm"
+    PARAMS = (
+        _length("depth", "insertion distance along the tool axis [m]", 0.08, 0.005, 0.25),
+        _speed(0.02),
+        _length("face_clearance", "least distance kept from the port plane [m]",
+                0.01, 0.0, 0.1),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan | None:
+        p = self.params
+        opening = self.robot.chopstick.opening()
+        if opening > CLOSED_TOLERANCE:
+            self.fail(f"Insert needs closed prongs; opening is {deg(opening)} "
+                      f"(closed below {deg(CLOSED_TOLERANCE)})", opening=opening)
+            return None
+        target = start.translated_local([0.0, 0.0, p["depth"]])
+        port = self.robot.target_port().pose_world
+        tip_port_z = float(port.inverse().apply(target.translation)[2])
+        if tip_port_z > -p["face_clearance"]:
+            self.fail(
+                f"Insert of {cm(p['depth'])} would bring the tip to {cm(-tip_port_z)} before "
+                f"the port plane (keep at least {cm(p['face_clearance'])})",
+                depth=p["depth"], tip_port_z=tip_port_z, face_clearance=p["face_clearance"])
+            return None
+        return MotionPlan(target, p["depth"], p["speed"], HOLD_ANGULAR_SPEED,
+                          _min_linear_progress(p["speed"]))
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return axial_travel(start, current)
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        return {"depth": axial_travel(start, current), "off_axis": off_axis(start, current)}
+
+    def describe_reached(self, progress: float) -> str:
+        return f"inserted {cm(progress)}"
+
+
+@register_leaf("Rotate")
+class Rotate(ToolMotionLeaf):
+    """Rotate the inserted tool by `angle` about its axis, orienting the next Open."""
+
+    ARM = "chopstick_arm"
+    ANGULAR = True
+    PARAMS = (
+        Param("angle", "rotation about the tool +z, counter-clockwise positive [rad]",
+              Kind.QUANTITY, Dimension.ANGLE, math.radians(90.0), -math.pi, math.pi),
+        Param("speed", "rotation speed [rad/s]", Kind.QUANTITY, Dimension.ANGULAR_SPEED,
+              math.radians(30.0), math.radians(1.0), math.radians(180.0)),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan:
+        p = self.params
+        self._sign = 1.0 if p["angle"] >= 0.0 else -1.0
+        target = start.rotated_local([0.0, 0.0, 1.0], p["angle"])
+        return MotionPlan(target, abs(p["angle"]), HOLD_LINEAR_SPEED, p["speed"],
+                          _min_angular_progress(p["speed"]))
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return self._sign * _signed_roll(start, current)
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        return {"angle": _signed_roll(start, current),
+                "drift": float(np.linalg.norm(current.translation - start.translation))}
+
+    def describe_reached(self, progress: float) -> str:
+        return f"rotated {deg(self._sign * progress)}"
+
+
+@register_leaf("Comb")
+class Comb(ToolMotionLeaf):
+    """Translate the inserted tool laterally by `length` in the port plane, separating cables.
+
+    `direction` is left/right (port -x/+x) or up/down (port -y/+y); the tool keeps
+    its orientation and depth.
+    """
+
+    ARM = "chopstick_arm"
+    PARAMS = (
+        _length("length", "lateral travel [m]", 0.04, 0.002, 0.2),
+        Param("direction", "travel direction in the port plane", Kind.CHOICE,
+              default="left", choices=tuple(PORT_DIRECTIONS)),
+        _speed(0.02),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan:
+        p = self.params
+        port = self.robot.target_port().pose_world
+        dx, dy = PORT_DIRECTIONS[p["direction"]]
+        self._direction_world = port.rotation @ np.array([dx, dy, 0.0])
+        target = Pose(start.rotation, start.translation + p["length"] * self._direction_world)
+        return MotionPlan(target, p["length"], p["speed"], HOLD_ANGULAR_SPEED,
+                          _min_linear_progress(p["speed"]))
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return float(np.dot(current.translation - start.translation, self._direction_world))
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        d = current.translation - start.translation
+        along = float(np.dot(d, self._direction_world))
+        return {"travel": along,
+                "off_path": float(np.linalg.norm(d - along * self._direction_world))}
+
+    def describe_reached(self, progress: float) -> str:
+        return f"combed {cm(progress)} {self.params['direction']}"
+
+
+@register_leaf("Withdraw")
+class Withdraw(ToolMotionLeaf):
+    """Pull the chopstick back along the tool axis (-z) by `distance`."""
+
+    ARM = "chopstick_arm"
+    PARAMS = (
+        _length("distance", "retreat along the tool -z [m]", 0.12, 0.005, 0.4),
+        _speed(0.03),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan:
+        p = self.params
+        target = start.translated_local([0.0, 0.0, -p["distance"]])
+        return MotionPlan(target, p["distance"], p["speed"], HOLD_ANGULAR_SPEED,
+                          _min_linear_progress(p["speed"]))
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return -axial_travel(start, current)
+
+    def describe_reached(self, progress: float) -> str:
+        return f"withdrew {cm(progress)}"

@@ -1,0 +1,177 @@
+"""Position moves of the gripper arm: pre-insert pose, camera view of the port, retreat, release."""
+
+from __future__ import annotations
+
+import math
+
+from bt_cable.errors import BtCableError
+from bt_cable.leaf import Leaf, Status
+from bt_cable.leaves.chopstick import HOLD_ANGULAR_SPEED, pre_insert_pose
+from bt_cable.leaves.common import cm, fault_evidence, mm, seconds
+from bt_cable.leaves.motion import MotionPlan, ToolMotionLeaf, axial_travel
+from bt_cable.params import Dimension, Kind, Param
+from bt_cable.registry import register_leaf
+from bt_cable.robots.pose import Pose
+
+
+def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
+    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
+
+
+def _speed(default: float, hi: float = 0.25) -> Param:
+    return Param("speed", "TCP speed [m/s]", Kind.QUANTITY, Dimension.SPEED, default, 1e-3, hi)
+
+
+_ANGULAR_SPEED = Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
+                       Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0),
+                       math.radians(90.0))
+
+
+class _PoseTarget(ToolMotionLeaf):
+    """A move to a pose computed from the port; progress is distance covered [m]."""
+
+    ARM = "gripper_arm"
+
+    def target_pose(self) -> Pose | None:
+        raise NotImplementedError
+
+    def plan(self, start: Pose) -> MotionPlan | None:
+        target = self.target_pose()
+        if target is None:
+            return None
+        self._target = target
+        self._speeds = (float(self.params["speed"]), float(self.params["angular_speed"]))
+        distance, _ = start.error_to(target)
+        return MotionPlan(target, distance, *self._speeds, 0.1)
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return start.error_to(self._target)[0] - current.error_to(self._target)[0]
+
+    def stall_measure(self, start: Pose, current: Pose) -> float:
+        def to_go(pose: Pose) -> float:
+            distance, angle = pose.error_to(self._target)
+            return distance / self._speeds[0] + angle / self._speeds[1]
+
+        return to_go(start) - to_go(current)
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        distance, angle = current.error_to(self._target)
+        return {"distance_to_go": distance, "angle_to_go": angle}
+
+
+@register_leaf("MoveToPreInsert")
+class MoveToPreInsert(_PoseTarget):
+    """Move the gripper arm's TCP (the transceiver tip) in front of the target port.
+
+    The tool +z is aligned with the port +z and the TCP sits `standoff` before the
+    port plane, offset by `lateral` (port x) and `vertical` (port y).
+    """
+
+    PARAMS = (
+        _length("standoff", "TCP distance before the port plane [m]", 0.03, 0.005, 0.5),
+        _length("lateral", "offset along port x [m]", 0.0, -0.1, 0.1),
+        _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
+        _speed(0.05),
+        _ANGULAR_SPEED,
+    )
+
+    def target_pose(self) -> Pose:
+        p = self.params
+        return pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
+                               p["lateral"], p["vertical"])
+
+    def describe_reached(self, progress: float) -> str:
+        return f"transceiver {cm(self.params['standoff'])} before the port"
+
+
+@register_leaf("ViewPort")
+class ViewPort(_PoseTarget):
+    """Move the gripper arm so its camera looks into the port from `distance`.
+
+    The camera's optical axis (+z) is aligned with the port +z and its image axes with
+    port x and y, `distance` before the port plane. The camera's mounting on the arm is
+    measured from one capture when the leaf starts.
+    """
+
+    PARAMS = (
+        _length("distance", "camera distance before the port plane [m]", 0.15, 0.03, 0.6),
+        _length("lateral", "camera offset along port x [m]", 0.0, -0.1, 0.1),
+        _length("vertical", "camera offset along port y (down) [m]", 0.0, -0.1, 0.1),
+        _speed(0.05),
+        _ANGULAR_SPEED,
+    )
+
+    def target_pose(self) -> Pose | None:
+        p = self.params
+        arm = self.arm()
+        try:
+            frame = self.robot.camera.capture()
+        except BtCableError as error:
+            self.fail(f"ViewPort cannot locate the camera: capture failed: {error}")
+            return None
+        pose_tool_camera = arm.tool_pose().inverse() @ frame.camera_pose
+        pose_world_camera = pre_insert_pose(self.robot.target_port().pose_world,
+                                            p["distance"], p["lateral"], p["vertical"])
+        return pose_world_camera @ pose_tool_camera.inverse()
+
+    def describe_reached(self, progress: float) -> str:
+        return f"camera {cm(self.params['distance'])} before the port"
+
+
+@register_leaf("RetractGripper")
+class RetractGripper(ToolMotionLeaf):
+    """Pull the gripper arm back along its tool axis (-z) by `distance`."""
+
+    ARM = "gripper_arm"
+    PARAMS = (
+        _length("distance", "retreat along the tool -z [m]", 0.08, 0.005, 0.4),
+        _speed(0.03, hi=0.1),
+    )
+
+    def plan(self, start: Pose) -> MotionPlan:
+        p = self.params
+        return MotionPlan(start.translated_local([0.0, 0.0, -p["distance"]]), p["distance"],
+                          p["speed"], HOLD_ANGULAR_SPEED, min(1e-3, 0.25 * p["speed"]))
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return -axial_travel(start, current)
+
+    def describe_reached(self, progress: float) -> str:
+        return f"retracted {cm(progress)}"
+
+
+@register_leaf("ReleaseTransceiver")
+class ReleaseTransceiver(Leaf):
+    """Open the gripper and wait until it no longer holds the transceiver."""
+
+    PARAMS = (
+        Param("timeout", "longest wait for the fingers to open [s]", Kind.QUANTITY,
+              Dimension.TIME, 2.0, 0.1, 30.0),
+    )
+
+    def start(self) -> None:
+        gripper = self.robot.gripper
+        fault = gripper.fault()
+        if fault is not None:
+            self.fail(f"ReleaseTransceiver cannot start: gripper fault: {fault.reason}",
+                      **fault_evidence(fault))
+            return
+        self._start_width = gripper.width()
+        self._deadline = self.now() + self.params["timeout"]
+        gripper.release()
+
+    def step(self) -> Status:
+        gripper = self.robot.gripper
+        width = gripper.width()
+        evidence = {"width": width, "start_width": self._start_width, "elapsed": self.elapsed()}
+        fault = gripper.fault()
+        if fault is not None:
+            return self.fail(f"ReleaseTransceiver stopped by gripper fault: {fault.reason}",
+                             **evidence, **fault_evidence(fault))
+        if not gripper.is_holding() and width > self._start_width:
+            return self.succeed(f"released, fingers at {mm(width)}", **evidence)
+        if self.now() >= self._deadline:
+            return self.fail(
+                f"ReleaseTransceiver: gripper still holding after {seconds(self.elapsed())} "
+                f"(fingers at {mm(width)})", **evidence)
+        return Status.RUNNING

@@ -1,0 +1,167 @@
+"""Base class of the leaves that move an arm's tool to a pose target."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from bt_cable.leaf import Leaf, Status
+from bt_cable.leaves.common import (
+    StallMonitor,
+    cm,
+    deg,
+    duration,
+    fault_evidence,
+    seconds,
+    time_limit,
+    wrench_evidence,
+)
+from bt_cable.robots.interface import Arm, MotionState
+from bt_cable.robots.pose import Pose
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A pose target and how to report progress towards it.
+
+    Attributes:
+        target: Goal pose of the tool frame, T_world_tool.
+        goal: The amount to cover, in the leaf's progress unit (m or rad).
+        linear_speed: TCP speed [m/s].
+        angular_speed: Tool rotation speed [rad/s].
+        min_progress: Least progress per stall window (m or rad) before "stalled".
+    """
+
+    target: Pose
+    goal: float
+    linear_speed: float
+    angular_speed: float
+    min_progress: float
+
+
+class ToolMotionLeaf(Leaf):
+    """Moves one arm's tool to a planned pose with `move_tool` and watches it get there.
+
+    Subclasses implement `plan` (target from the start pose; may call `fail` and return
+    None to refuse) and `progress`. The activation fails, with the progress reached and
+    the measured wrench as evidence, when the arm faults, when progress stalls for
+    `STALL_WINDOW`, or when the time limit derived from distance and speed runs out.
+    `halt` stops the arm.
+    """
+
+    ARM: ClassVar[str] = "chopstick_arm"
+    #: Progress is an angle [rad] (else a length [m]).
+    ANGULAR: ClassVar[bool] = False
+
+    def __init__(self, name: str, params: dict[str, object] | None = None) -> None:
+        super().__init__(name, params)
+        self._start_pose: Pose = Pose.identity()
+        self._plan: MotionPlan | None = None
+        self._deadline = 0.0
+        self._time_limit = 0.0
+        self._stall: StallMonitor | None = None
+
+    def arm(self) -> Arm:
+        """The arm this leaf commands."""
+        arm: Arm = getattr(self.robot, self.ARM)
+        return arm
+
+    # -- for subclasses -----------------------------------------------------------------
+    def plan(self, start: Pose) -> MotionPlan | None:
+        """The motion for this activation, or None after calling `fail`."""
+        raise NotImplementedError
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        """Progress from `start` towards the goal, in the plan's unit."""
+        raise NotImplementedError
+
+    def stall_measure(self, start: Pose, current: Pose) -> float:
+        """What must keep growing (by the plan's `min_progress`); defaults to `progress`."""
+        return self.progress(start, current)
+
+    def describe_reached(self, progress: float) -> str:
+        return f"{self.NODE_TYPE} done: {self.fmt(progress)}"
+
+    def fmt(self, value: float) -> str:
+        return deg(value) if self.ANGULAR else cm(value)
+
+    # -- lifecycle ----------------------------------------------------------------------
+    def start(self) -> None:
+        arm = self.arm()
+        fault = arm.fault()
+        if fault is not None:
+            self.fail(f"{self.NODE_TYPE} cannot start: {arm.name} fault: {fault.reason}",
+                      **fault_evidence(fault))
+            return
+        self._start_pose = arm.tool_pose()
+        plan = self.plan(self._start_pose)
+        if plan is None:
+            return
+        self._plan = plan
+        distance, angle = self._start_pose.error_to(plan.target)
+        self._time_limit = time_limit(max(duration(distance, plan.linear_speed),
+                                          duration(angle, plan.angular_speed)))
+        now = self.now()
+        self._deadline = now + self._time_limit
+        self._stall = StallMonitor(now, 0.0, plan.min_progress)
+        arm.move_tool(plan.target, linear_speed=plan.linear_speed,
+                      angular_speed=plan.angular_speed)
+
+    def step(self) -> Status:
+        assert self._plan is not None and self._stall is not None  # set by start()
+        arm = self.arm()
+        now = self.now()
+        pose = arm.tool_pose()
+        progress = self.progress(self._start_pose, pose)
+        evidence = {
+            "progress": progress,
+            "goal": self._plan.goal,
+            "elapsed": self.elapsed(),
+            "time_limit": self._time_limit,
+            **self.extra_evidence(self._start_pose, pose),
+            **wrench_evidence(arm.wrench_tool()),
+        }
+        of = f"{self.fmt(progress)} of {self.fmt(self._plan.goal)}"
+        fault = arm.fault()
+        if fault is not None or arm.motion_state() is MotionState.FAULT:
+            reason = fault.reason if fault is not None else "unspecified fault"
+            extra = fault_evidence(fault) if fault is not None else {}
+            return self.fail(f"{self.NODE_TYPE} stopped by {arm.name} fault at {of}: {reason}",
+                             **evidence, **extra)
+        if arm.motion_state() is MotionState.REACHED:
+            return self.succeed(self.describe_reached(progress), **evidence)
+        if self._stall.stalled(now, self.stall_measure(self._start_pose, pose)):
+            arm.stop()
+            return self.fail(f"{self.NODE_TYPE} stalled at {of}", **evidence)
+        if now >= self._deadline:
+            arm.stop()
+            return self.fail(
+                f"{self.NODE_TYPE} timed out at {of} after {seconds(self.elapsed())} "
+                f"(limit {seconds(self._time_limit)})", **evidence)
+        self.measure(progress=progress)
+        return Status.RUNNING
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        """Leaf-specific measurements added to every outcome."""
+        return {}
+
+    def halt(self) -> None:
+        # py_trees also sends INVALID to behaviours that already finished (a parent being
+        # reset): only a motion still in progress is ours to stop.
+        if self._plan is not None and self.outcome is None:
+            self.arm().stop()
+        self._plan = None
+
+
+def axial_travel(start: Pose, current: Pose) -> float:
+    """Displacement [m] of the tool along the start pose's +z."""
+    return float(np.dot(current.translation - start.translation, start.rotation[:, 2]))
+
+
+def off_axis(start: Pose, current: Pose) -> float:
+    """Distance [m] of the tool from the start pose's z axis line."""
+    d = current.translation - start.translation
+    z = start.rotation[:, 2]
+    return float(np.linalg.norm(d - np.dot(d, z) * z))

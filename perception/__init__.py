@@ -1,0 +1,1 @@
+"""Perception: clearance of the target port from a cable segmentation and camera geometry."""

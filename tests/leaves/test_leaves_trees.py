@@ -1,0 +1,102 @@
+"""The shipped trees (trees/*.yaml) load, and run to completion on the FakeCell."""
+
+from __future__ import annotations
+
+import importlib.resources
+from typing import Any
+
+import numpy as np
+import py_trees
+import pytest
+from fake_cell import FakeCell
+
+from bt_cable.language.builder import build_tree
+from bt_cable.language.loader import load_tree
+from bt_cable.leaf import Leaf
+from bt_cable.leaves import chopstick
+from bt_cable.operator import ScriptedOperator
+
+TREES = importlib.resources.files("bt_cable.trees")
+POLICIES = {
+    "p1_empty": ["MoveToPort", "Insert", "Open"],
+    "p2_empty": ["MoveToPort", "Insert", "Rotate", "Open"],
+    "p3_empty": ["MoveToPort", "Insert", "Comb", "Open"],
+    "p4_empty": ["MoveToPort", "Insert", "Comb", "Rotate", "Open"],
+    "p1_occupied": ["MoveToPort", "Insert", "Open", "Comb", "Open"],
+    "p2_occupied": ["MoveToPort", "Insert", "Rotate", "Open", "Comb", "Open"],
+    "p3_occupied": ["MoveToPort", "Insert", "Comb", "Open", "Comb", "Open"],
+    "p4_occupied": ["MoveToPort", "Insert", "Comb", "Rotate", "Open", "Comb", "Open"],
+}
+
+
+def run_tree(name: str, cell: FakeCell, overrides: dict[str, str] | None = None,
+             operator: Any = None) -> tuple[Any, list[Leaf]]:
+    root = build_tree(load_tree(str(TREES / f"{name}.yaml"), overrides))
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(robot=cell, operator=operator)
+    finished: list[Leaf] = []
+    while True:
+        tree.tick()
+        if root.status != py_trees.common.Status.RUNNING:
+            break
+        cell.advance(0.02)
+        assert cell.clock.now() < 600.0
+    finished = [b for b in root.iterate() if isinstance(b, Leaf) and b.outcome is not None]
+    return root, finished
+
+
+def test_every_tree_file_has_a_test() -> None:
+    names = {p.name[:-5] for p in TREES.iterdir() if p.name.endswith(".yaml")}
+    assert names == {*POLICIES, "full_task"}
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_policy_runs_its_primitives_in_order(name: str) -> None:
+    root, _ = run_tree(name, FakeCell())
+    assert root.status == py_trees.common.Status.SUCCESS
+    assert [leaf.NODE_TYPE for leaf in root.iterate() if isinstance(leaf, Leaf)] == \
+        POLICIES[name]
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (1.2e-3, -0.8e-3), (-1.5e-3, 1.5e-3)])
+def test_full_task_inserts_when_the_port_is_clear(offset: tuple[float, float]) -> None:
+    cell = FakeCell(port_offset=offset)
+    root, leaves = run_tree("full_task", cell, {"comb.length": "5cm"})
+    assert root.status == py_trees.common.Status.SUCCESS
+    inserted = next(leaf for leaf in leaves if leaf.NODE_TYPE == "InsertTransceiver")
+    assert inserted.outcome.evidence["depth"] >= 0.04
+    tip = cell.port_pose.inverse().apply(cell.gripper_arm.tool_pose().translation)
+    assert -0.045 < tip[2] < -0.03  # in about 4 cm past the face, then retracted 8 cm
+    assert not cell.gripper.is_holding()
+
+
+def test_full_task_retries_with_varied_comb_then_falls_back_then_asks(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    lengths: list[tuple[float, str]] = []
+    original = chopstick.Comb.plan
+
+    def spy(self: chopstick.Comb, start: Any) -> Any:
+        lengths.append((self.params["length"], self.params["direction"]))
+        return original(self, start)
+
+    monkeypatch.setattr(chopstick.Comb, "plan", spy)
+    cell = FakeCell()
+    occluded = np.ones((240, 320), dtype=bool)
+    # ViewPort's capture, 3 P4 attempts and P3 see cables; clear after the operator
+    cell.camera.queue = [occluded] * 5
+    operator = ScriptedOperator(["continue"])
+    root, _ = run_tree("full_task", cell, {"comb.length": "5cm"}, operator)
+    assert root.status == py_trees.common.Status.SUCCESS
+    assert lengths == [(pytest.approx(0.05), "left"), (pytest.approx(0.06), "left"),
+                       (pytest.approx(0.06), "right"), (pytest.approx(0.06), "right")]
+    assert len(operator.questions) == 1 and cell.camera.captures == 6
+
+
+def test_full_task_aborts_when_nobody_helps() -> None:
+    cell = FakeCell()
+    cell.camera.cable_mask = np.ones((240, 320), dtype=bool)
+    root, leaves = run_tree("full_task", cell)
+    assert root.status == py_trees.common.Status.FAILURE
+    failed = [leaf for leaf in leaves if leaf.NODE_TYPE == "EscalateToOperator"]
+    assert failed and failed[0].outcome.reason == "operator auto chose abort"
+    assert cell.gripper.is_holding()  # never tried to insert into an occluded port

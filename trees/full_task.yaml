@@ -1,0 +1,107 @@
+bt_cable: 1
+name: full_task
+doc: "Declutter with P4 until the port is clear (retry re-parameterized, fall back to P3, ask the operator), insert the transceiver, withdraw"
+params:
+  insert.depth: 8 cm
+  comb.length: 4 cm
+  comb.direction: left
+  rotate.angle: 90 deg
+  open.angle: 40 deg
+  clearance.threshold: 1 %
+  clearance.width: 4 cm
+  clearance.height: 2.5 cm
+  transceiver.depth: 4 cm
+root:
+  sequence:
+    name: FullTask
+    children:
+      - ViewPort: {name: LookAtPort, distance: 15 cm}
+      - fallback:
+          name: Declutter
+          children:
+            - retry:
+                name: P4UntilClear
+                attempts: 3
+                vary:                                   # leaf id "comb" inside p4_empty.yaml
+                  - {comb.length: 6 cm}
+                  - {comb.length: 6 cm, comb.direction: right}
+                child:
+                  sequence:
+                    name: P4AndCheck
+                    children:
+                      - include:
+                          file: p4_empty.yaml
+                          params:
+                            insert.depth: "${insert.depth}"
+                            comb.length: "${comb.length}"
+                            comb.direction: "${comb.direction}"
+                            rotate.angle: "${rotate.angle}"
+                            open.angle: "${open.angle}"
+                      - fallback:
+                          name: CheckOrReset
+                          children:
+                            - IsPortClear:
+                                threshold: "${clearance.threshold}"
+                                region_width: "${clearance.width}"
+                                region_height: "${clearance.height}"
+                            - force_failure:
+                                child:
+                                  sequence:
+                                    name: ResetChopstick
+                                    children:
+                                      - Close
+                                      - Withdraw: {distance: 10 cm}
+            - sequence:
+                name: FallBackToP3
+                children:
+                  - include:
+                      file: p3_empty.yaml
+                      params:
+                        insert.depth: "${insert.depth}"
+                        comb.length: 6 cm
+                        comb.direction: right
+                        open.angle: "${open.angle}"
+                  - fallback:
+                      name: CheckOrReset
+                      children:
+                        - IsPortClear:
+                            threshold: "${clearance.threshold}"
+                            region_width: "${clearance.width}"
+                            region_height: "${clearance.height}"
+                        - force_failure:
+                            child:
+                              sequence:
+                                name: ResetChopstick
+                                children:
+                                  - Close
+                                  - Withdraw: {distance: 10 cm}
+            - sequence:
+                name: AskOperator
+                children:
+                  - EscalateToOperator:
+                      question: "The port is still occluded after P4 and P3. Clear it by hand and continue, or abort?"
+                      timeout: 5 min
+                      default: abort
+                  - IsPortClear:
+                      name: IsPortClearAfterOperator
+                      threshold: "${clearance.threshold}"
+                      region_width: "${clearance.width}"
+                      region_height: "${clearance.height}"
+      - sequence:
+          name: InsertTransceiverFSM
+          children:
+            # Approach 2 mm above the nominal opening (port +y is down) so the face is met
+            # for sure; the spiral (radius 4 mm) comes back over it and the calibration error.
+            - MoveToPreInsert: {standoff: 2 cm, vertical: -2 mm}
+            - Approach: {speed: 5 mm/s, contact_force: 5 N, max_travel: 4 cm}
+            - Search: {pattern: spiral, step: 0.5 mm, radius: 4 mm, speed: 3 mm/s,
+                       press_force: 5 N, drop_ratio: 30 %}
+            - Align: {direction: down_left, lateral_force: 3 N}
+            - InsertTransceiver: {depth: "${transceiver.depth}", speed: 5 mm/s, jam_force: 20 N}
+            - ReleaseTransceiver
+            - RetractGripper: {distance: 8 cm}
+      - sequence:
+          name: WithdrawChopstick
+          children:
+            - Close
+            - Withdraw: {distance: 12 cm}

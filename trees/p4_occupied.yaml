@@ -1,0 +1,26 @@
+bt_cable: 1
+name: p4_occupied
+doc: "P4 for an occupied port (paper Table I): Insert -> Comb -> Rotate -> Open around -> Comb -> Open"
+params:
+  standoff: 12 cm
+  insert.depth: 8 cm
+  insert.speed: 2 cm/s
+  comb.length: 4 cm
+  comb.direction: left
+  rotate.angle: 90 deg
+  straddle.angle: 15 deg
+  reposition.length: 2 cm
+  reposition.direction: down
+  open.angle: 40 deg
+root:
+  sequence:
+    name: P4Occupied
+    children:
+      - MoveToPort: {id: approach, standoff: "${standoff}"}
+      - Insert: {id: insert, depth: "${insert.depth}", speed: "${insert.speed}"}
+      - Comb: {id: comb, length: "${comb.length}", direction: "${comb.direction}"}
+      - Rotate: {id: rotate, angle: "${rotate.angle}"}
+      - Open: {id: straddle, name: OpenAroundCable, angle: "${straddle.angle}"}
+      - Comb: {id: reposition, name: Reposition, length: "${reposition.length}",
+               direction: "${reposition.direction}"}
+      - Open: {id: open, angle: "${open.angle}"}
