@@ -1,0 +1,135 @@
+"""Backend selection by name: the core creates a Cell without importing mujoco or ur_rtde."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bt_cable.errors import BackendError, ConfigurationError
+from bt_cable.robots.interface import Cell
+
+#: Backend name -> "module:function" of its factory, imported only when selected.
+BACKENDS: dict[str, str] = {
+    "sim": "bt_cable.sim.backend:create_backend",
+    "hardware": "bt_cable.hardware.backend:create_backend",
+}
+
+PORT_STATES = ("empty", "occupied")
+ENV_CLASSES = ("structured", "semi-chaotic", "chaotic")
+
+
+@dataclass(frozen=True)
+class BackendOptions:
+    """What a backend factory needs to build a cell.
+
+    Attributes:
+        seed: Seed of the backend's random generator (scene randomization, noise).
+        scene: Name of a scene preset, or None for the backend's default.
+        cables: Number of cables around the port, or None for the preset's.
+        segments: Segments per cable, or None for the preset's.
+        port_state: "empty", "occupied", or None for the preset's.
+        env_class: Clutter class ("structured", "semi-chaotic", "chaotic"), or None.
+        rate_hz: Rate at which the tree is ticked [Hz]; the backend may use it to pick
+            its control step.
+        out_dir: Run folder the backend may write into (renders, logs), or None.
+        extra: Backend-specific options, passed through unchanged.
+    """
+
+    seed: int = 0
+    scene: str | None = None
+    cables: int | None = None
+    segments: int | None = None
+    port_state: str | None = None
+    env_class: str | None = None
+    rate_hz: float = 50.0
+    out_dir: Path | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.port_state is not None and self.port_state not in PORT_STATES:
+            raise ConfigurationError(
+                f"port_state must be one of {', '.join(PORT_STATES)}; got {self.port_state!r}"
+            )
+        if self.env_class is not None and self.env_class not in ENV_CLASSES:
+            raise ConfigurationError(
+                f"env_class must be one of {', '.join(ENV_CLASSES)}; got {self.env_class!r}"
+            )
+        for name in ("cables", "segments"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ConfigurationError(f"{name} must be at least 1; got {value}")
+        if not self.rate_hz > 0:
+            raise ConfigurationError(f"rate_hz must be positive; got {self.rate_hz}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready copy (the out_dir as a string)."""
+        data = asdict(self)
+        data["out_dir"] = str(self.out_dir) if self.out_dir is not None else None
+        return data
+
+
+BackendFactory = Callable[[BackendOptions], Cell]
+
+
+def backend_names() -> list[str]:
+    """The known backend names, sorted."""
+    return sorted(BACKENDS)
+
+
+def resolve_backend(name: str, table: Mapping[str, str] | None = None) -> BackendFactory:
+    """Import and return the factory registered under `name`.
+
+    Args:
+        name: A backend name ("sim", "hardware").
+        table: Name -> "module:function" table; defaults to BACKENDS.
+
+    Raises:
+        BackendError: The name is unknown, or its module or factory cannot be imported
+            (the message lists the known backends).
+    """
+    table = BACKENDS if table is None else table
+    known = ", ".join(sorted(table))
+    if name not in table:
+        raise BackendError(f"unknown backend {name!r}; known backends: {known}")
+    target = table[name]
+    module_name, _, attr = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise BackendError(
+            f"backend {name!r} is not available: module {module_name!r} could not be "
+            f"imported ({exc}); known backends: {known}"
+        ) from exc
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise BackendError(
+            f"backend {name!r}: {module_name!r} has no callable {attr!r}; known backends: {known}"
+        )
+    return factory
+
+
+def create_backend(name: str, options: BackendOptions,
+                   table: Mapping[str, str] | None = None) -> Cell:
+    """Create the cell of backend `name`; any failure becomes a BackendError.
+
+    Raises:
+        BackendError: Unknown or unavailable backend, or its factory failed.
+    """
+    factory = resolve_backend(name, table)
+    try:
+        cell = factory(options)
+    except BackendError:
+        raise
+    except ConfigurationError:
+        raise
+    except Exception as exc:
+        raise BackendError(f"backend {name!r} failed to start: {type(exc).__name__}: {exc}") \
+            from exc
+    if not isinstance(cell, Cell):
+        raise BackendError(
+            f"backend {name!r} returned {type(cell).__name__}, expected a robots.interface.Cell"
+        )
+    return cell

@@ -1,0 +1,303 @@
+"""`bt-run`: check, list, describe and run behaviour-tree files against a backend."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, NoReturn, TextIO
+
+from bt_cable.backends import ENV_CLASSES, PORT_STATES, BackendOptions, resolve_backend
+from bt_cable.errors import BackendError, BtCableError, ConfigurationError, TreeFileError
+from bt_cable.recording.attribution import format_attribution
+from bt_cable.recording.recorder import Recorders
+from bt_cable.recording.render_text import GLYPHS, colour_enabled
+from bt_cable.recording.run_folder import SNAPSHOT_MODES, RunFolder
+from bt_cable.recording.snapshot import TickTracker
+from bt_cable.recording.tick_log import TickEvent
+from bt_cable.robots.interface import Cell
+from bt_cable.runner import DEFAULT_BUDGET_S, Runner, RunRecord
+
+PROG = "bt-run"
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(ConfigurationError):
+    """Bad command-line arguments (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser that raises instead of exiting, so `main` returns a status."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `bt-run` argument parser."""
+    parser = _Parser(
+        prog=PROG,
+        description="Check or run bt-cable behaviour-tree files (YAML) against a backend.",
+        epilog="Exit status: 0 success, 1 a run did not succeed, 2 bad input.",
+    )
+    parser.add_argument("trees", nargs="*", metavar="TREE", help="tree file(s) (.yaml)")
+    parser.add_argument("--backend", default="sim", help="backend: sim or hardware (default sim)")
+    mode = parser.add_argument_group("modes (no run)")
+    mode.add_argument("--check", action="store_true",
+                      help="validate the trees and exit (0 all valid, 2 otherwise)")
+    mode.add_argument("--list-nodes", action="store_true",
+                      help="print the catalogue of node types and their parameters")
+    mode.add_argument("--schema", action="store_true",
+                      help="print the JSON schema of tree files")
+    tree = parser.add_argument_group("tree")
+    tree.add_argument("--set", action="append", default=[], metavar="K=V",
+                      help="override a tree parameter, e.g. --set comb.length=4cm (repeatable)")
+    scene = parser.add_argument_group("backend")
+    scene.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    scene.add_argument("--scene", metavar="PRESET", help="scene preset")
+    scene.add_argument("--cables", type=_positive_int, metavar="N", help="number of cables")
+    scene.add_argument("--segments", type=_positive_int, metavar="N",
+                       help="segments per cable")
+    scene.add_argument("--port-state", choices=PORT_STATES, help="target port empty or occupied")
+    scene.add_argument("--env-class", choices=ENV_CLASSES, help="clutter class")
+    run = parser.add_argument_group("run")
+    run.add_argument("--out", type=Path, metavar="DIR",
+                     help="run folder (default runs/<UTC time>-<tree>-seed<N>)")
+    run.add_argument("--tick-rate", type=_positive_float, default=50.0, metavar="HZ",
+                     help="ticks per second of backend time (default 50)")
+    run.add_argument("--budget", type=_positive_float, default=DEFAULT_BUDGET_S, metavar="S",
+                     help=f"most backend time per run [s] (default {DEFAULT_BUDGET_S:g})")
+    run.add_argument("--snapshots", choices=SNAPSHOT_MODES, default="end",
+                     help="rendered snapshots: at every leaf change, at the end (default), none")
+    run.add_argument("--debug", action="store_true", help="show tracebacks")
+    return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `bt-run`; returns the exit status."""
+    parser = build_parser()
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        parser.print_usage(sys.stderr)
+        return _error(str(exc), EXIT_USAGE)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    try:
+        return _dispatch(args)
+    except TreeFileError as exc:
+        if debug:
+            traceback.print_exc()
+        for diagnostic in exc.diagnostics:
+            print(f"{PROG}: error: {diagnostic}", file=sys.stderr)
+        return EXIT_USAGE
+    except BtCableError as exc:
+        if debug:
+            traceback.print_exc()
+        return _error(str(exc), EXIT_USAGE)
+    except KeyboardInterrupt:
+        return _error("interrupted", EXIT_FAILED)
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+            return _error(f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILED)
+        return _error(f"internal error: {type(exc).__name__}: {exc} "
+                      "(rerun with --debug for the traceback)", EXIT_FAILED)
+
+
+def _error(message: str, status: int) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return status
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.list_nodes or args.schema:
+        from bt_cable.nodes import default_registry
+
+        registry = default_registry()
+        if args.list_nodes:
+            from bt_cable.language.catalogue import format_catalogue
+
+            print(format_catalogue(registry))
+        if args.schema:
+            from bt_cable.language.schema import json_schema
+
+            print(json.dumps(json_schema(registry), indent=2))
+        return EXIT_OK
+    if not args.trees:
+        raise UsageError("no tree file given (or use --list-nodes / --schema)")
+    from bt_cable.language.loader import parse_set_option
+
+    overrides = dict(parse_set_option(text) for text in args.set)
+    if args.check:
+        return _check(args.trees, overrides)
+    statuses = [_run_one(Path(tree), args, overrides, len(args.trees) > 1)
+                for tree in args.trees]
+    return max(statuses)
+
+
+def _check(trees: Sequence[str], overrides: dict[str, str]) -> int:
+    from bt_cable.language.loader import check_tree
+
+    status = EXIT_OK
+    for tree in trees:
+        diagnostics = check_tree(tree, overrides or None)
+        if diagnostics:
+            status = EXIT_USAGE
+            for diagnostic in diagnostics:
+                print(str(diagnostic), file=sys.stderr)
+        else:
+            print(f"ok: {tree}")
+    return status
+
+
+def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
+             several: bool) -> int:
+    from bt_cable.language.builder import build_tree
+    from bt_cable.language.loader import load_tree
+
+    spec = load_tree(tree, overrides or None)
+    root = build_tree(spec)
+    factory = resolve_backend(args.backend)
+    out = _run_dir(args.out, tree, args.seed, several)
+    options = BackendOptions(
+        seed=args.seed, scene=args.scene, cables=args.cables, segments=args.segments,
+        port_state=args.port_state, env_class=args.env_class, rate_hz=args.tick_rate,
+        out_dir=out,
+    )
+    metadata: dict[str, Any] = {
+        "tree_file": str(tree), "tree_name": spec.name, "tree_doc": spec.doc,
+        "params": dict(spec.params), "overrides": dict(overrides), "seed": args.seed,
+        "backend": args.backend, "backend_options": options.to_dict(),
+        "tick_rate_hz": args.tick_rate, "budget_s": args.budget, "snapshots": args.snapshots,
+        "argv": sys.argv[1:],
+    }
+    folder = RunFolder(out, snapshots=args.snapshots, metadata=metadata, title=spec.name)
+    print(f"{PROG}: running {tree} on {args.backend} (seed {args.seed}) -> {out}", flush=True)
+    try:
+        cell = factory(options)
+    except BtCableError as exc:
+        return _error(f"backend {args.backend!r} failed to start: {exc}", EXIT_FAILED)
+    except Exception as exc:
+        if args.debug:
+            traceback.print_exc()
+        return _error(f"backend {args.backend!r} failed to start: {type(exc).__name__}: {exc}",
+                      EXIT_FAILED)
+    if not isinstance(cell, Cell):
+        raise BackendError(f"backend {args.backend!r} returned {type(cell).__name__}, "
+                           "not a robots.interface.Cell")
+    try:
+        progress = ProgressPrinter(sys.stdout)
+        runner = Runner(root, cell, tick_rate_hz=args.tick_rate, budget_s=args.budget,
+                        recorder=Recorders(folder, progress))
+        record = runner.run()
+    finally:
+        try:
+            cell.close()
+        except Exception as exc:  # a failing close must not hide the run's result
+            print(f"{PROG}: warning: closing the backend: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+    _summary(record, folder, sys.stdout, debug=args.debug)
+    return EXIT_OK if record.ok else EXIT_FAILED
+
+
+def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:
+    if out is not None:
+        return out / tree.stem if several else out
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    base = Path("runs") / f"{stamp}-{tree.stem}-seed{seed}"
+    path, n = base, 2
+    while path.exists():
+        path = base.with_name(f"{base.name}-{n}")
+        n += 1
+    return path
+
+
+def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: bool) -> None:
+    show_reason = record.reason and not record.attribution.note and record.outcome != "failure"
+    lines = [f"outcome: {record.outcome}"
+             + (f" ({record.reason})" if show_reason else "")
+             + f"  [{record.duration_s:.2f} s backend time, {record.ticks} ticks, "
+               f"{record.wall_s:.2f} s wall]"]
+    if not record.ok:
+        text = format_attribution(record.attribution, verbose=True)
+        if text:
+            lines.append(text)
+        if record.error is not None and debug:
+            lines.append(record.error.traceback.rstrip())
+    for problem in record.stop_errors:
+        lines.append(f"warning: {problem}")
+    if folder.svg_path.exists():
+        lines.append(f"snapshot: {folder.svg_path}")
+    lines.append(f"run folder: {folder.path}")
+    print("\n".join(lines), file=stream, flush=True)
+
+
+class ProgressPrinter:
+    """A recorder printing one line as each leaf starts or finishes."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.colour = colour_enabled(stream)
+        self._tracker: TickTracker | None = None
+
+    def start(self, tracker: TickTracker) -> None:
+        self._tracker = tracker
+
+    def tick(self, tick: int, time: float, events: Sequence[TickEvent]) -> None:
+        if not events or self._tracker is None:
+            return
+        by_path = self._tracker.index.by_path
+        for event in events:
+            info = by_path.get(event.path)
+            if info is None or not info.is_leaf:
+                continue
+            line = self._line(event)
+            if line:
+                print(line, file=self.stream, flush=True)
+
+    def finish(self, record: RunRecord) -> None:
+        """Nothing to do: the summary is printed by the CLI."""
+
+    def _line(self, event: TickEvent) -> str:
+        if event.interrupted:
+            glyph, what, code = "■", "interrupted", "33"
+        elif event.new == "RUNNING":
+            glyph, what, code = GLYPHS["RUNNING"], "started", "34"
+        elif event.new == "SUCCESS":
+            glyph, what, code = GLYPHS["SUCCESS"], event.reason or event.feedback or "done", "32"
+        elif event.new == "FAILURE":
+            glyph, what, code = GLYPHS["FAILURE"], event.reason or event.feedback or "failed", "31"
+        else:
+            return ""
+        text = f"[{event.time:8.2f} s] {glyph} {event.path}: {what}"
+        return f"\x1b[{code}m{text}\x1b[0m" if self.colour else text
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Recording of runs: tick log, snapshots, renderers, failure attribution, run folders."""

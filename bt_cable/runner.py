@@ -1,0 +1,258 @@
+"""The runner: ticks a tree on the backend's clock until it finishes, and records the run."""
+
+from __future__ import annotations
+
+import time as wall_clock
+import traceback
+from dataclasses import asdict, dataclass, field
+from types import TracebackType
+from typing import Any
+
+import py_trees
+
+from bt_cable.errors import ConfigurationError
+from bt_cable.recording.attribution import Attribution, attribute
+from bt_cable.recording.recorder import Recorder
+from bt_cable.recording.snapshot import TickTracker
+from bt_cable.recording.tick_log import TickEvent, jsonable
+from bt_cable.robots.interface import Cell
+
+Status = py_trees.common.Status
+
+OUTCOMES = ("success", "failure", "budget", "fault", "error", "interrupted")
+DEFAULT_BUDGET_S = 300.0
+
+
+@dataclass
+class NodeOutcome:
+    """How one node fared over a run.
+
+    Attributes:
+        status: Its last known status ("SUCCESS", "FAILURE", "RUNNING", "INVALID").
+        successes: Activations that ended in SUCCESS.
+        failures: Activations that ended in FAILURE.
+    """
+
+    status: str
+    successes: int = 0
+    failures: int = 0
+
+
+@dataclass
+class RunError:
+    """An exception that ended a run.
+
+    Attributes:
+        path: Tree path of the node it escaped from, or None (backend, runner).
+        message: "ExceptionType: message".
+        traceback: The formatted traceback.
+    """
+
+    path: str | None
+    message: str
+    traceback: str
+
+
+@dataclass
+class RunRecord:
+    """What happened in one run.
+
+    Attributes:
+        outcome: success | failure | budget | fault | error | interrupted.
+        reason: One line on why (the fault, the error, the budget), "" on success.
+        duration_s: Backend time from the first tick to the end [s].
+        ticks: Ticks performed.
+        wall_s: Wall-clock time of the run [s].
+        tick_rate_hz: Tick rate [Hz].
+        budget_s: Backend-time budget [s].
+        nodes: Tree path -> NodeOutcome.
+        attribution: What the outcome is attributed to.
+        error: The exception for outcome "error", else None.
+        events: Number of tick events recorded.
+        stop_errors: Problems while stopping the tree or the cell at the end.
+    """
+
+    outcome: str
+    reason: str
+    duration_s: float
+    ticks: int
+    wall_s: float
+    tick_rate_hz: float
+    budget_s: float
+    nodes: dict[str, NodeOutcome]
+    attribution: Attribution
+    error: RunError | None = None
+    events: int = 0
+    stop_errors: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when the tree succeeded."""
+        return self.outcome == "success"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping."""
+        data: dict[str, Any] = {
+            "outcome": self.outcome, "reason": self.reason,
+            "duration_s": self.duration_s, "ticks": self.ticks, "wall_s": self.wall_s,
+            "tick_rate_hz": self.tick_rate_hz, "budget_s": self.budget_s,
+            "events": self.events,
+            "nodes": {p: asdict(n) for p, n in self.nodes.items()},
+            "attribution": self.attribution.to_dict(),
+            "error": asdict(self.error) if self.error is not None else None,
+            "stop_errors": list(self.stop_errors),
+        }
+        return jsonable(data)
+
+
+class Runner:
+    """Ticks a built tree against a cell on the backend clock.
+
+    Each iteration checks `cell.health()`, ticks the tree once (recording every visit),
+    and lets `1 / tick_rate_hz` of backend time pass with `cell.advance`. The run ends
+    when the root succeeds or fails, the budget of backend time is spent, the cell
+    reports a fault, an exception escapes from the tree or the backend, or the user
+    presses Ctrl-C. Whatever the ending, the tree is stopped, `cell.safe_stop()` is
+    called and the recorder's `finish` receives the record; `run()` never raises for
+    these endings.
+
+    Args:
+        root: The built tree's root behaviour (not yet set up).
+        cell: The backend.
+        tick_rate_hz: Ticks per second of backend time [Hz].
+        budget_s: Most backend time the run may take [s].
+        recorder: Receives the run as it happens (a RunFolder, a progress printer).
+        operator: Passed to every node's `setup(robot=cell, operator=operator)`.
+    """
+
+    def __init__(self, root: py_trees.behaviour.Behaviour, cell: Cell, *,
+                 tick_rate_hz: float = 50.0, budget_s: float = DEFAULT_BUDGET_S,
+                 recorder: Recorder | None = None, operator: Any = None) -> None:
+        if not tick_rate_hz > 0:
+            raise ConfigurationError(f"tick rate must be positive [Hz]; got {tick_rate_hz}")
+        if not budget_s > 0:
+            raise ConfigurationError(f"budget must be positive [s]; got {budget_s}")
+        self.root = root
+        self.cell = cell
+        self.tick_rate_hz = float(tick_rate_hz)
+        self.dt = 1.0 / self.tick_rate_hz
+        self.budget_s = float(budget_s)
+        self.recorder = recorder
+        self.operator = operator
+        self.tracker = TickTracker(root)
+        self.events: list[TickEvent] = []
+        self.ticks = 0
+
+    def run(self) -> RunRecord:
+        """Set up the tree, tick it to the end, and return what happened."""
+        tracker, cell, root = self.tracker, self.cell, self.root
+        wall_start = wall_clock.perf_counter()
+        outcome, reason = "error", ""
+        error: RunError | None = None
+        t_start = _safe_now(cell)
+        try:
+            if self.recorder is not None:
+                self.recorder.start(tracker)
+            self._setup()
+            visit = tracker.run
+            events = self.events
+            recorder = self.recorder
+            deadline = t_start + self.budget_s - 1e-9
+            while True:
+                fault = cell.health()
+                if fault is not None:
+                    outcome, reason = "fault", fault.reason
+                    break
+                now = cell.clock.now()
+                if now > deadline:
+                    outcome, reason = "budget", f"budget of {self.budget_s:g} s spent"
+                    break
+                tracker.begin(self.ticks, now)
+                try:
+                    for node in root.tick():
+                        visit(node)
+                finally:
+                    tracker.finalise()
+                    events.extend(tracker.events)
+                    self.ticks += 1
+                    if recorder is not None:
+                        recorder.tick(tracker.tick, now, tracker.events)
+                status = root.status
+                if status is Status.SUCCESS:
+                    outcome = "success"
+                    break
+                if status is Status.FAILURE:
+                    outcome, reason = "failure", _root_reason(tracker)
+                    break
+                cell.advance(self.dt)
+        except KeyboardInterrupt:
+            outcome, reason = "interrupted", "interrupted by the user (Ctrl-C)"
+        except Exception as exc:
+            node = _raising_node(exc.__traceback__)
+            if node is not None:
+                tracker.mark_error(node, f"{type(exc).__name__}: {exc}")
+            path = tracker.state_of(node).info.path if node is not None else None
+            error = RunError(path, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+            outcome = "error"
+            reason = f"{path}: {error.message}" if path else error.message
+        running = [p for p in tracker.running_leaves() if error is None or p != error.path]
+        stop_errors = self._stop()
+        duration = _safe_now(cell) - t_start
+        note = reason if outcome in ("fault", "interrupted", "budget") else ""
+        if error is not None:
+            note = error.message
+        record = RunRecord(
+            outcome=outcome, reason=reason, duration_s=duration, ticks=self.ticks,
+            wall_s=wall_clock.perf_counter() - wall_start, tick_rate_hz=self.tick_rate_hz,
+            budget_s=self.budget_s,
+            nodes={s.info.path: NodeOutcome(s.status.name, s.successes, s.failures)
+                   for s in tracker.states()},
+            attribution=attribute(self.events, tracker.index, outcome, running=running,
+                                  note=note, error_path=error.path if error else None),
+            error=error, events=len(self.events), stop_errors=stop_errors,
+        )
+        if self.recorder is not None:
+            self.recorder.finish(record)
+        return record
+
+    def _setup(self) -> None:
+        """Call `setup(robot=cell, operator=...)` on every node (py_trees does not recurse)."""
+        for node in self.root.iterate():
+            node.setup(robot=self.cell, operator=self.operator)
+
+    def _stop(self) -> list[str]:
+        """Stop a still-running tree (leaves halt) and the cell; collect, never raise."""
+        problems: list[str] = []
+        if self.root.status is Status.RUNNING:
+            try:
+                self.root.stop(Status.INVALID)
+            except Exception as exc:
+                problems.append(f"stopping the tree: {type(exc).__name__}: {exc}")
+        try:
+            self.cell.safe_stop()
+        except Exception as exc:
+            problems.append(f"cell.safe_stop(): {type(exc).__name__}: {exc}")
+        return problems
+
+
+def _safe_now(cell: Cell) -> float:
+    try:
+        return float(cell.clock.now())
+    except Exception:
+        return 0.0
+
+
+def _root_reason(tracker: TickTracker) -> str:
+    state = tracker.state_of(tracker.index.root.behaviour)
+    return state.reason or state.feedback or "the root failed"
+
+
+def _raising_node(tb: TracebackType | None) -> Any:
+    """The deepest behaviour of the tree on the traceback (the node that raised), or None."""
+    found = None
+    while tb is not None:
+        candidate = tb.tb_frame.f_locals.get("self")
+        if isinstance(candidate, py_trees.behaviour.Behaviour):
+            found = candidate
+        tb = tb.tb_next
+    return found
