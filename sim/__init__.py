@@ -1,0 +1,1 @@
+"""MuJoCo simulation: randomized switch/cable scenes, segmentation rendering, sim backend."""

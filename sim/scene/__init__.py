@@ -1,0 +1,32 @@
+"""Randomized MuJoCo scenes: rack, ARISTA switch, flex-rod cables, UR5e arms with tools."""
+
+from bt_cable.sim.scene.cables import CablePhysics, EnvClass, Ranges
+from bt_cable.sim.scene.cell import (
+    PRESETS,
+    ArmNames,
+    CableInfo,
+    SceneConfig,
+    SceneSpec,
+    SettleReport,
+    build,
+    generate_scene,
+    settle,
+)
+from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
+
+__all__ = [
+    "PRESETS",
+    "ArmNames",
+    "CableInfo",
+    "CablePhysics",
+    "EnvClass",
+    "Ranges",
+    "SceneBuildError",
+    "SceneConfig",
+    "SceneConfigError",
+    "SceneSpec",
+    "SettleReport",
+    "build",
+    "generate_scene",
+    "settle",
+]

@@ -1,0 +1,478 @@
+"""The simulated cell: config, scene generation (MJCF + metadata), build and settling.
+
+Layout (paper Fig. 5): two UR5e on a shared base at the world origin (table top at z = 0),
+the chopstick arm on the left (+y) and the gripper arm on the right (-y) as seen facing
+the switch; the switch face is `switch_face_center` in front of them (+x), with the rack
+posts and the cable bundles at its side. World: +x from the robots towards the switch,
++z up.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from bt_cable.robots.pose import Pose
+from bt_cable.robots.ur5e.mjcf import COMPILER, ArmMjcf, arm_mjcf
+from bt_cable.sim.scene.cables import (
+    Bundle,
+    CablePhysics,
+    CableRoute,
+    EnvClass,
+    Ranges,
+    cable_xml,
+    route_cables,
+)
+from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
+from bt_cable.sim.scene.switch import (
+    N_PORTS,
+    PORT_HEIGHT,
+    PORT_PITCH_X,
+    PORT_PITCH_Y,
+    PORT_WIDTH,
+    SwitchLayout,
+    port_position,
+    switch_xml,
+)
+from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf
+from bt_cable.sim.scene.xmlfmt import num, vec
+
+Array = npt.NDArray[np.float64]
+
+CHOPSTICK_PREFIX = "chop_"
+"""Name prefix of the chopstick arm and its tool."""
+GRIPPER_PREFIX = "grip_"
+"""Name prefix of the gripper arm, its gripper and camera."""
+
+PRESETS: dict[str, dict[str, int]] = {
+    "small": {"n_cables": 8, "segments": 15},
+    "default": {"n_cables": 31, "segments": 25},
+}
+"""Cable count and rod edges per cable of each preset."""
+
+PORT_STATES = ("empty", "occupied")
+"""Target port states (paper IV-C)."""
+
+_YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+PARK_QPOS: tuple[float, ...] = (0.0, -2.2, 2.4, -1.77, -1.5708, 0.0)
+"""Arm joints while the cables settle: tool folded back and up, clear of the cables [rad]."""
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Everything that defines a scene besides the random draws.
+
+    Attributes:
+        preset: "small" (8 cables x 15 segments, for tests) or "default" (31 x 25).
+        n_cables: Number of cables, including the target's own when occupied; None takes
+            the preset's. At most 31 with an empty target port, 32 with an occupied one.
+        segments: Rod edges per cable (>= 3); None takes the preset's.
+        env_class: "structured", "semi_chaotic" or "chaotic" (paper VI-B).
+        port_state: "empty" or "occupied" target port.
+        target_port: Switch port number of the target, 1..32 (15: top row, middle).
+        timestep: Physics step [s].
+        bundle_side: "left" or "right" (as seen from the robots).
+        with_arms: Include the two UR5e arms with their tools (False: cables and switch
+            only, e.g. for cable-only tests).
+        switch_face_center: Centre of the port face in the world [m].
+        chopstick_base: Chopstick arm base position in the world [m].
+        gripper_base: Gripper arm base position in the world [m].
+        physics: Cable material.
+        ranges: Randomization ranges.
+    """
+
+    preset: str = "default"
+    n_cables: int | None = None
+    segments: int | None = None
+    env_class: EnvClass | str = EnvClass.SEMI_CHAOTIC
+    port_state: str = "empty"
+    target_port: int = 15
+    timestep: float = 0.004
+    bundle_side: str = "left"
+    with_arms: bool = True
+    switch_face_center: tuple[float, float, float] = (0.72, 0.0, 0.32)
+    chopstick_base: tuple[float, float, float] = (0.0, 0.26, 0.0)
+    gripper_base: tuple[float, float, float] = (0.0, -0.26, 0.0)
+    physics: CablePhysics = field(default_factory=CablePhysics)
+    ranges: Ranges = field(default_factory=Ranges)
+
+    def resolved(self) -> SceneConfig:
+        """A copy with preset values filled in and every field validated.
+
+        Raises:
+            SceneConfigError: Naming the field and the values it accepts.
+        """
+        if self.preset not in PRESETS:
+            raise SceneConfigError(
+                f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        env = EnvClass.parse(self.env_class)
+        if self.port_state not in PORT_STATES:
+            raise SceneConfigError(
+                f"port_state must be one of {list(PORT_STATES)}, got {self.port_state!r}")
+        port_position(self.target_port)
+        n_cables = PRESETS[self.preset]["n_cables"] if self.n_cables is None else self.n_cables
+        segments = PRESETS[self.preset]["segments"] if self.segments is None else self.segments
+        max_cables = N_PORTS if self.port_state == "occupied" else N_PORTS - 1
+        if not isinstance(n_cables, int) or not 1 <= n_cables <= max_cables:
+            raise SceneConfigError(
+                f"n_cables must be an integer in 1..{max_cables} for a {self.port_state} "
+                f"target port, got {n_cables!r}")
+        if not isinstance(segments, int) or not 3 <= segments <= 200:
+            raise SceneConfigError(f"segments must be an integer in 3..200, got {segments!r}")
+        if not isinstance(self.timestep, int | float) or not 1e-4 <= self.timestep <= 0.01:
+            raise SceneConfigError(
+                f"timestep must be a number in [0.0001, 0.01] s, got {self.timestep!r}")
+        if self.bundle_side not in ("left", "right"):
+            raise SceneConfigError(
+                f"bundle_side must be 'left' or 'right', got {self.bundle_side!r}")
+        for name in ("switch_face_center", "chopstick_base", "gripper_base"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise SceneConfigError(f"{name} must be 3 finite numbers [m], got "
+                                       f"{getattr(self, name)!r}")
+        for name in ("attachment_height", "bundle_diameter", "slack"):
+            lo, hi = getattr(self.ranges, name)
+            if not 0.0 <= lo <= hi:
+                raise SceneConfigError(
+                    f"ranges.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+        return replace(self, n_cables=n_cables, segments=segments, env_class=env)
+
+
+@dataclass(frozen=True)
+class CableInfo:
+    """One cable of a generated scene.
+
+    Attributes:
+        name: Flex name.
+        flex_id: Flex id in the compiled model (the segmentation object id).
+        port: Port number it is plugged into.
+        is_target: True for the target port's own cable.
+        route: Its routed rest shape and randomization values.
+    """
+
+    name: str
+    flex_id: int
+    port: int
+    is_target: bool
+    route: CableRoute
+
+
+@dataclass(frozen=True)
+class ArmNames:
+    """Names the backend needs to drive one arm and its tool.
+
+    Attributes:
+        prefix: Name prefix.
+        joints: Six arm joint names, base to flange.
+        actuators: Six arm servo actuators.
+        base_body: Arm base body.
+        flange_site: Site carrying the F/T sensors.
+        force_sensor: Wrist force sensor.
+        torque_sensor: Wrist torque sensor.
+        tcp_site: Tool TCP site (+z along the tool axis).
+        tool_actuator: Chopstick servo or gripper actuator.
+        tool_joints: The tool's joints.
+        base_pose_world: T_world_base of the arm.
+        park_qpos: Joint positions while parked [rad].
+    """
+
+    prefix: str
+    joints: tuple[str, ...]
+    actuators: tuple[str, ...]
+    base_body: str
+    flange_site: str
+    force_sensor: str
+    torque_sensor: str
+    tcp_site: str
+    tool_actuator: str
+    tool_joints: tuple[str, ...]
+    base_pose_world: Pose
+    park_qpos: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A generated scene: the MJCF and everything a backend or evaluator needs to know.
+
+    Attributes:
+        xml: Complete MJCF document.
+        config: The resolved config.
+        layout: Switch and port poses.
+        target_port: Target port number.
+        target_site: Site at the target port opening (the port frame).
+        target_pose_world: T_world_port of the target.
+        port_width: Opening width [m].
+        port_height: Opening height [m].
+        occupied_ports: Ports with a transceiver and cable.
+        cables: Every cable, in flex-id order.
+        target_cable: Name of the target's own cable, or None for an empty port.
+        bundles: The zip-tie bundles drawn.
+        chopstick: Names of the chopstick arm, or None without arms.
+        gripper: Names of the gripper arm, or None without arms.
+        camera: Wrist camera name, or None without arms.
+        overview_camera: A fixed camera looking at the switch.
+    """
+
+    xml: str
+    config: SceneConfig
+    layout: SwitchLayout
+    target_port: int
+    target_site: str
+    target_pose_world: Pose
+    port_width: float
+    port_height: float
+    occupied_ports: tuple[int, ...]
+    cables: tuple[CableInfo, ...]
+    target_cable: str | None
+    bundles: tuple[Bundle, ...]
+    chopstick: ArmNames | None
+    gripper: ArmNames | None
+    camera: str | None
+    overview_camera: str
+
+    @property
+    def target_cable_flex_id(self) -> int | None:
+        """Flex id of the target's own cable, or None."""
+        for c in self.cables:
+            if c.is_target:
+                return c.flex_id
+        return None
+
+    def randomization(self) -> dict[str, Any]:
+        """The values drawn for this scene (paper V-A parameters), for logging."""
+        return {
+            "env_class": EnvClass.parse(self.config.env_class).value,
+            "port_state": self.config.port_state,
+            "bundles": [{"attachment_height": b.attachment_height,
+                         "bundle_diameter": b.drawn_diameter,
+                         "bundle_diameter_effective": b.diameter, "slack": b.slack}
+                        for b in self.bundles],
+            "cables": [{"name": c.name, "port": c.port, "slack": c.route.slack,
+                        "length": c.route.length, "stand_off": c.route.stand_off,
+                        "bundle": c.route.bundle} for c in self.cables],
+        }
+
+
+def cable_ports(target_port: int, n_cables: int, occupied_target: bool) -> list[int]:
+    """The ports carrying cables: those nearest the target (the target first if occupied).
+
+    Distance is measured on the panel (horizontal and vertical pitch); ties go to the lower
+    port number, so the choice is deterministic.
+    """
+    tr, tc = port_position(target_port)
+
+    def dist(n: int) -> tuple[float, int]:
+        r, c = port_position(n)
+        return (((c - tc) * PORT_PITCH_X) ** 2 + ((r - tr) * PORT_PITCH_Y) ** 2, n)
+
+    others = sorted((n for n in range(1, N_PORTS + 1) if n != target_port), key=dist)
+    chosen = ([target_port] if occupied_target else []) + others
+    return chosen[:n_cables]
+
+
+def _arm_names(arm: ArmMjcf, tool: ToolMjcf, base: tuple[float, float, float]) -> ArmNames:
+    rot = np.diag([-1.0, -1.0, 1.0])  # yaw pi: the arm's base x points away from the switch
+    return ArmNames(prefix=arm.prefix, joints=arm.joint_names, actuators=arm.actuator_names,
+                    base_body=arm.base_body, flange_site=arm.flange_site,
+                    force_sensor=arm.force_sensor, torque_sensor=arm.torque_sensor,
+                    tcp_site=tool.tcp_site, tool_actuator=tool.actuator_name,
+                    tool_joints=tool.joint_names, base_pose_world=Pose(rot, np.array(base)),
+                    park_qpos=PARK_QPOS)
+
+
+def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
+    """Generate the MJCF and metadata of one randomized scene.
+
+    Args:
+        config: The scene definition; validated here.
+        rng: Source of every random draw (same seed, byte-identical XML).
+
+    Returns:
+        The scene spec; compile it with `build`.
+
+    Raises:
+        SceneConfigError: If the config is invalid.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise SceneConfigError(
+            f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    cfg = config.resolved()
+    assert cfg.n_cables is not None and cfg.segments is not None  # set by resolved()
+    env = EnvClass.parse(cfg.env_class)
+    occupied_target = cfg.port_state == "occupied"
+    layout = SwitchLayout.at(cfg.switch_face_center)
+    ports = cable_ports(cfg.target_port, cfg.n_cables, occupied_target)
+    routes, bundles = route_cables(layout, ports, env, cfg.segments, rng,
+                                   side=cfg.bundle_side, physics=cfg.physics,
+                                   ranges=cfg.ranges)
+    cables = tuple(CableInfo(name=r.name, flex_id=i, port=r.port,
+                             is_target=r.port == cfg.target_port, route=r)
+                   for i, r in enumerate(routes))
+
+    overview_pos = np.asarray(cfg.switch_face_center) + np.array([-0.55, -0.25, 0.25])
+    world: list[str] = [
+        '<light name="key" pos="0.2 0.4 1.6" dir="0.3 -0.2 -1" directional="true" '
+        'diffuse="0.7 0.7 0.7" castshadow="false"/>',
+        '<light name="fill" pos="-0.4 -0.6 1.0" dir="0.6 0.3 -0.5" directional="true" '
+        'diffuse="0.35 0.35 0.35" castshadow="false"/>',
+        '<geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba="0.5 0.5 0.52 1" '
+        'contype="1" conaffinity="3"/>',
+        '<geom name="shared_base" type="box" pos="0 0 -0.375" size="0.3 0.55 0.375" '
+        'rgba="0.35 0.36 0.4 1" contype="1" conaffinity="3"/>',
+        f'<camera name="overview" pos="{vec(overview_pos)}" '
+        f'xyaxes="0.4 -0.92 0 0.36 0.16 0.92" fovy="45"/>',
+        switch_xml(layout, ports),
+    ]
+    actuators: list[str] = []
+    sensors: list[str] = []
+    equalities: list[str] = []
+    tendons: list[str] = []
+    contacts: list[str] = []
+    chop_names = grip_names = None
+    camera = None
+    if cfg.with_arms:
+        chop_tool = chopstick_mjcf(CHOPSTICK_PREFIX)
+        grip_tool = gripper_mjcf(GRIPPER_PREFIX)
+        chop_arm = arm_mjcf(CHOPSTICK_PREFIX, base_pos=cfg.chopstick_base, base_quat=_YAW_PI,
+                            tool_xml=chop_tool.body)
+        grip_arm = arm_mjcf(GRIPPER_PREFIX, base_pos=cfg.gripper_base, base_quat=_YAW_PI,
+                            tool_xml=grip_tool.body)
+        for arm, tool in ((chop_arm, chop_tool), (grip_arm, grip_tool)):
+            world.append(arm.worldbody)
+            actuators += [arm.actuator, tool.actuator]
+            sensors.append(arm.sensor)
+            equalities.append(tool.equality)
+            tendons.append(tool.tendon)
+            contacts.append(tool.contact)
+        chop_names = _arm_names(chop_arm, chop_tool, cfg.chopstick_base)
+        grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base)
+        camera = grip_tool.camera
+    world += [cable_xml(r, cfg.physics) for r in routes]
+
+    def section(tag: str, items: list[str]) -> str:
+        body = "\n".join(s for s in items if s)
+        return f"<{tag}>\n{body}\n</{tag}>\n" if body else ""
+
+    xml = (
+        f'<mujoco model="bt_cable_cell">\n{COMPILER}\n'
+        f'<option timestep="{num(cfg.timestep)}" integrator="discrete" solver="Newton" '
+        f'tolerance="1e-6" gravity="0 0 -9.81"/>\n'
+        '<visual>\n<global offwidth="1280" offheight="960"/>\n'
+        '<quality shadowsize="0" offsamples="0"/>\n<headlight ambient="0.35 0.35 0.35" '
+        'diffuse="0.4 0.4 0.4"/>\n</visual>\n'
+        + section("worldbody", world)
+        + section("tendon", tendons)
+        + section("equality", equalities)
+        + section("contact", contacts)
+        + section("actuator", actuators)
+        + section("sensor", sensors)
+        + "</mujoco>\n")
+
+    target_port = layout.port(cfg.target_port)
+    return SceneSpec(
+        xml=xml, config=cfg, layout=layout, target_port=cfg.target_port,
+        target_site=target_port.site, target_pose_world=target_port.pose_world,
+        port_width=PORT_WIDTH, port_height=PORT_HEIGHT, occupied_ports=tuple(sorted(ports)),
+        cables=cables, target_cable=next((c.name for c in cables if c.is_target), None),
+        bundles=tuple(bundles), chopstick=chop_names, gripper=grip_names, camera=camera,
+        overview_camera="overview")
+
+
+def build(spec: SceneSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """Compile a scene and put the arms in their park pose (tools closed).
+
+    Raises:
+        SceneBuildError: If MuJoCo rejects the XML or the flex ids differ from the spec.
+    """
+    try:
+        model = mujoco.MjModel.from_xml_string(spec.xml)
+    except ValueError as exc:
+        raise SceneBuildError(f"generated scene does not compile: {exc}") from exc
+    for cable in spec.cables:
+        fid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, cable.name)
+        if fid != cable.flex_id:
+            raise SceneBuildError(
+                f"cable {cable.name!r} compiled to flex id {fid}, expected {cable.flex_id}")
+    data = mujoco.MjData(model)
+    for arm in (spec.chopstick, spec.gripper):
+        if arm is None:
+            continue
+        for joint, actuator, q in zip(arm.joints, arm.actuators, arm.park_qpos, strict=True):
+            data.qpos[model.joint(joint).qposadr[0]] = q
+            data.ctrl[model.actuator(actuator).id] = q
+    if spec.gripper is not None:
+        # Close on the held module: the fingers stop at its width.
+        data.ctrl[model.actuator(spec.gripper.tool_actuator).id] = 0.0
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+@dataclass(frozen=True)
+class SettleReport:
+    """What `settle` did.
+
+    Attributes:
+        steps: Physics steps taken.
+        sim_time: Simulated time [s].
+        wall_time: Wall-clock time [s].
+        kinetic_energy: Kinetic energy at the start and the end [J].
+    """
+
+    steps: int
+    sim_time: float
+    wall_time: float
+    kinetic_energy: tuple[float, float]
+
+
+def _held_dofs(model: mujoco.MjModel) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """qpos/qvel addresses of every arm and tool joint (names with an arm prefix)."""
+    qadr, dadr = [], []
+    for j in range(model.njnt):
+        name = model.joint(j).name
+        if name.startswith((CHOPSTICK_PREFIX, GRIPPER_PREFIX)):
+            qadr.append(int(model.jnt_qposadr[j]))
+            dadr.append(int(model.jnt_dofadr[j]))
+    return np.array(qadr, dtype=np.int64), np.array(dadr, dtype=np.int64)
+
+
+def kinetic_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """0.5 * qvel^T M qvel [J] (uses the mass matrix of the last forward pass)."""
+    mv = np.zeros(model.nv)
+    mujoco.mj_mulM(model, data, mv, data.qvel)
+    return 0.5 * float(data.qvel @ mv)
+
+
+def settle(model: mujoco.MjModel, data: mujoco.MjData, duration: float) -> SettleReport:
+    """Let the cables come to rest for `duration` [s] with both arms and tools held parked.
+
+    Arm and tool joints are held kinematically at their current positions (restored after
+    every step), so the tools cannot disturb the cables while they settle.
+
+    Raises:
+        SceneConfigError: If `duration` is negative.
+        SceneBuildError: If the physics diverges (non-finite state).
+    """
+    if not duration >= 0.0:
+        raise SceneConfigError(f"settle duration must be >= 0 s, got {duration!r}")
+    qadr, dadr = _held_dofs(model)
+    hold = data.qpos[qadr].copy()
+    mujoco.mj_forward(model, data)
+    ke0 = kinetic_energy(model, data)
+    steps = round(duration / model.opt.timestep)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+        data.qpos[qadr] = hold
+        data.qvel[dadr] = 0.0
+    wall = time.perf_counter() - t0
+    mujoco.mj_forward(model, data)
+    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+        raise SceneBuildError(f"physics diverged while settling (after {steps} steps)")
+    return SettleReport(steps=steps, sim_time=steps * model.opt.timestep, wall_time=wall,
+                        kinetic_energy=(ke0, kinetic_energy(model, data)))

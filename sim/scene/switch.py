@@ -1,0 +1,309 @@
+"""The ARISTA 7050QX-32S switch in its rack: 2 x 16 QSFP port recesses and transceivers.
+
+Dimensions (metres). Chassis: 1U (44 mm incl. clearance, 43.6 mm body), 440 mm wide
+between the rack ears, 406 mm deep (datasheet 19 x 1.75 x 16 in). QSFP cage opening
+18.75 mm x 8.6 mm (SFF-8436 cage aperture class); the QSFP module 18.35 x 8.5 x 72.4 mm.
+The 2 x 16 stacked port pitch (21.5 mm horizontal, 13.0 mm vertical between row centres)
+is a plausible value for ganged, stacked QSFP cages, not a number read from a datasheet.
+
+Frames:
+    switch frame: origin at the centre of the port face; +x into the switch (away from the
+        robots), +y to the left as seen from the robots, +z up. Placed in the world by
+        translation only (`SwitchLayout.face_center_world`); world axes are the same.
+    port frame (site `<port>_site`): origin at the centre of the cage opening; +z into the
+        switch (insertion direction), +x to the right as seen from the robots, +y down
+        (so that the frame is right-handed; it matches the camera/image convention).
+
+Ports are numbered as on the switch: port 1 top-left, odd ports in the top row (row 0),
+even ports in the bottom row (row 1); column 0 is the left-most as seen from the robots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from bt_cable.robots.pose import Pose
+from bt_cable.sim.scene.errors import SceneConfigError
+from bt_cable.sim.scene.xmlfmt import num, vec
+
+Array = npt.NDArray[np.float64]
+
+N_ROWS = 2
+"""Port rows (stacked cages)."""
+N_COLS = 16
+"""Port columns."""
+N_PORTS = N_ROWS * N_COLS
+"""QSFP ports on the panel."""
+
+PORT_PITCH_X = 0.0215
+"""Horizontal port pitch, centre to centre [m]."""
+PORT_PITCH_Y = 0.0130
+"""Vertical pitch between the two rows, centre to centre [m]."""
+PORT_WIDTH = 0.01875
+"""Cage opening width (port x) [m]."""
+PORT_HEIGHT = 0.0086
+"""Cage opening height (port y) [m]."""
+PORT_DEPTH = 0.0524
+"""Depth of the recess from the face to the end stop [m] (a seated module's inside length)."""
+
+CHASSIS_WIDTH = 0.440
+"""Chassis width between the rack ears [m]."""
+CHASSIS_HEIGHT = 0.0436
+"""Chassis height (1U) [m]."""
+CHASSIS_DEPTH = 0.406
+"""Chassis depth [m]."""
+
+XCVR_WIDTH = 0.01835
+"""QSFP module width [m]."""
+XCVR_HEIGHT = 0.0085
+"""QSFP module height [m]."""
+XCVR_LENGTH = 0.0724
+"""QSFP module length [m]."""
+XCVR_PROTRUSION = XCVR_LENGTH - PORT_DEPTH
+"""Length of a seated module outside the face [m]."""
+CONNECTOR_LENGTH = 0.025
+"""MPO connector housing length in front of the module [m]."""
+BOOT_LENGTH = 0.015
+"""Strain-relief boot length in front of the connector [m]."""
+CABLE_START_OFFSET = XCVR_PROTRUSION + CONNECTOR_LENGTH + BOOT_LENGTH + 0.002
+"""Distance from the face to where the cable starts (2 mm clear of the boot), along -z [m]."""
+PULL_TAB_LENGTH = 0.050
+"""Pull tab length in front of the module [m]."""
+
+RACK_POST_WIDTH = 0.020
+"""Rack post width (along switch y) [m]."""
+RACK_POST_INNER = 0.226
+"""Distance from the switch centre line to the inner face of each rack post [m]."""
+RACK_POST_DEPTH = 0.045
+"""Rack post depth behind the face (along switch x) [m]."""
+RACK_POST_SPAN = (-0.75, 0.85)
+"""Vertical extent of the rack posts relative to the face centre [m]."""
+
+# Contact bits shared by every scene element: static scenery (1), cables (2).
+# Arm and tool geoms use contype=1/conaffinity=1 like the arm model.
+STATIC_CONTACT = 'contype="1" conaffinity="3"'
+"""Contact attributes of static scenery: collides with arms/tools (1) and cables (2)."""
+
+_R_SWITCH_PORT: Array = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+"""Rotation of the port frame in the switch frame (columns: port x, y, z)."""
+
+
+@dataclass(frozen=True)
+class Port:
+    """One QSFP port.
+
+    Attributes:
+        number: Port number on the switch (1..32).
+        row: 0 for the top row, 1 for the bottom row.
+        col: Column 0..15, left to right as seen from the robots.
+        name: Element name stem, e.g. "port15".
+        site: Name of the site at the opening centre (the port frame).
+        pose_world: T_world_port.
+    """
+
+    number: int
+    row: int
+    col: int
+    name: str
+    site: str
+    pose_world: Pose
+
+    @property
+    def cable_start_world(self) -> Array:
+        """Where an attached cable leaves the boot, in the world frame [m]."""
+        return self.pose_world.apply(np.array([0.0, 0.0, -CABLE_START_OFFSET]))
+
+    @property
+    def out_dir_world(self) -> Array:
+        """Unit vector out of the port (port -z) in the world frame."""
+        return -self.pose_world.rotation[:, 2]
+
+    @property
+    def transceiver_body(self) -> str:
+        """Name of the body of a transceiver seated in this port."""
+        return f"{self.name}_xcvr"
+
+
+def port_number(row: int, col: int) -> int:
+    """Switch port number of a (row, col) position (odd on top, even below)."""
+    if not (0 <= row < N_ROWS and 0 <= col < N_COLS):
+        raise SceneConfigError(
+            f"port position must have row in 0..{N_ROWS - 1} and col in 0..{N_COLS - 1}, "
+            f"got row={row}, col={col}")
+    return 2 * col + row + 1
+
+
+def port_position(number: int) -> tuple[int, int]:
+    """(row, col) of a switch port number 1..32."""
+    if not isinstance(number, int | np.integer) or not 1 <= int(number) <= N_PORTS:
+        raise SceneConfigError(f"port number must be an integer in 1..{N_PORTS}, got {number!r}")
+    n = int(number) - 1
+    return n % 2, n // 2
+
+
+def _port_center_switch(row: int, col: int) -> Array:
+    return np.array([0.0, (0.5 * (N_COLS - 1) - col) * PORT_PITCH_X,
+                     (0.5 * (N_ROWS - 1) - row) * PORT_PITCH_Y])
+
+
+@dataclass(frozen=True)
+class SwitchLayout:
+    """Where the switch sits and where its ports are.
+
+    Attributes:
+        face_center_world: Centre of the port face in the world frame [m].
+        ports: The 32 ports, indexed by `number - 1`.
+    """
+
+    face_center_world: Array
+    ports: tuple[Port, ...] = field(default=())
+
+    @staticmethod
+    def at(face_center_world: Array | tuple[float, float, float]) -> SwitchLayout:
+        """The layout of a switch whose face centre is at `face_center_world` [m]."""
+        c = np.asarray(face_center_world, dtype=float).reshape(3)
+        ports = []
+        for number in range(1, N_PORTS + 1):
+            row, col = port_position(number)
+            pose = Pose(_R_SWITCH_PORT, c + _port_center_switch(row, col))
+            ports.append(Port(number=number, row=row, col=col, name=f"port{number:02d}",
+                              site=f"port{number:02d}_site", pose_world=pose))
+        return SwitchLayout(face_center_world=c, ports=tuple(ports))
+
+    def port(self, number: int) -> Port:
+        """The port with switch number `number` (1..32)."""
+        port_position(number)
+        return self.ports[int(number) - 1]
+
+    @property
+    def post_center_y(self) -> float:
+        """|y| of the rack post centres in the switch frame [m]."""
+        return RACK_POST_INNER + 0.5 * RACK_POST_WIDTH
+
+
+def _box(name: str, center: Array, half: Array, rgba: str, extra: str = "") -> str:
+    return (f'<geom name="{name}" type="box" pos="{vec(center)}" size="{vec(half)}" '
+            f'rgba="{rgba}" {STATIC_CONTACT}{extra}/>')
+
+
+_CHASSIS_RGBA = "0.16 0.17 0.18 1"
+_CAGE_RGBA = "0.55 0.56 0.58 1"
+_RACK_RGBA = "0.08 0.08 0.09 1"
+_XCVR_RGBA = "0.72 0.73 0.75 1"
+_CONNECTOR_RGBA = "0.25 0.45 0.75 1"
+_TAB_RGBA = "0.85 0.55 0.15 1"
+
+
+def _port_geoms(port: Port) -> list[str]:
+    """Four thin walls around the opening (the cage), in the switch frame."""
+    c = _port_center_switch(port.row, port.col)
+    t_side = 0.5 * (PORT_PITCH_X - PORT_WIDTH)
+    t_tb = 0.5 * (PORT_PITCH_Y - PORT_HEIGHT)
+    hx = 0.5 * PORT_DEPTH
+    w, h = PORT_WIDTH, PORT_HEIGHT
+    walls = {
+        "top": (np.array([hx, 0.0, 0.5 * h + 0.5 * t_tb]), np.array([hx, 0.5 * w + t_side,
+                                                                      0.5 * t_tb])),
+        "bottom": (np.array([hx, 0.0, -0.5 * h - 0.5 * t_tb]),
+                   np.array([hx, 0.5 * w + t_side, 0.5 * t_tb])),
+        "left": (np.array([hx, 0.5 * w + 0.5 * t_side, 0.0]), np.array([hx, 0.5 * t_side,
+                                                                         0.5 * h])),
+        "right": (np.array([hx, -0.5 * w - 0.5 * t_side, 0.0]),
+                  np.array([hx, 0.5 * t_side, 0.5 * h])),
+    }
+    return [_box(f"{port.name}_wall_{k}", c + off, half, _CAGE_RGBA)
+            for k, (off, half) in walls.items()]
+
+
+def _chassis_geoms() -> list[str]:
+    hw, hh = 0.5 * CHASSIS_WIDTH, 0.5 * CHASSIS_HEIGHT
+    ay = 0.5 * N_COLS * PORT_PITCH_X
+    az = 0.5 * N_ROWS * PORT_PITCH_Y
+    hx = 0.5 * PORT_DEPTH
+    out = [
+        _box("switch_body", np.array([PORT_DEPTH + 0.5 * (CHASSIS_DEPTH - PORT_DEPTH), 0, 0]),
+             np.array([0.5 * (CHASSIS_DEPTH - PORT_DEPTH), hw, hh]), _CHASSIS_RGBA),
+        _box("switch_face_top", np.array([hx, 0, 0.5 * (hh + az)]),
+             np.array([hx, hw, 0.5 * (hh - az)]), _CHASSIS_RGBA),
+        _box("switch_face_bottom", np.array([hx, 0, -0.5 * (hh + az)]),
+             np.array([hx, hw, 0.5 * (hh - az)]), _CHASSIS_RGBA),
+        _box("switch_face_left", np.array([hx, 0.5 * (hw + ay), 0]),
+             np.array([hx, 0.5 * (hw - ay), az]), _CHASSIS_RGBA),
+        _box("switch_face_right", np.array([hx, -0.5 * (hw + ay), 0]),
+             np.array([hx, 0.5 * (hw - ay), az]), _CHASSIS_RGBA),
+    ]
+    return out
+
+
+def _rack_geoms(layout: SwitchLayout) -> list[str]:
+    z0, z1 = RACK_POST_SPAN
+    out = []
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        center = np.array([0.5 * RACK_POST_DEPTH + 0.003, sign * layout.post_center_y,
+                           0.5 * (z0 + z1)])
+        half = np.array([0.5 * RACK_POST_DEPTH, 0.5 * RACK_POST_WIDTH, 0.5 * (z1 - z0)])
+        out.append(_box(f"rack_post_{side}", center, half, _RACK_RGBA))
+        ear = np.array([0.0015, sign * (0.5 * CHASSIS_WIDTH + 0.5 * (RACK_POST_INNER + 0.02
+                                                                  - 0.5 * CHASSIS_WIDTH)), 0])
+        ear_half = np.array([0.0015, 0.5 * (RACK_POST_INNER + 0.02 - 0.5 * CHASSIS_WIDTH),
+                             0.5 * CHASSIS_HEIGHT])
+        out.append(_box(f"switch_ear_{side}", ear, ear_half, _CHASSIS_RGBA))
+    return out
+
+
+def transceiver_xml(port: Port, layout: SwitchLayout) -> str:
+    """A seated transceiver with MPO connector, boot and pull tab (static body).
+
+    The body frame is the port frame; the cable leaves the boot at port z
+    `-CABLE_START_OFFSET`.
+    """
+    rel = port.pose_world.translation - layout.face_center_world
+    z_front = -XCVR_PROTRUSION
+    z_conn = z_front - CONNECTOR_LENGTH
+    z_boot = z_conn - BOOT_LENGTH
+    geoms = [
+        (f'<geom name="{port.name}_xcvr_module" type="box" '
+         f'pos="0 0 {num(0.5 * (z_front + PORT_DEPTH))}" '
+         f'size="{vec([0.5 * XCVR_WIDTH, 0.5 * XCVR_HEIGHT, 0.5 * XCVR_LENGTH])}" '
+         f'rgba="{_XCVR_RGBA}" {STATIC_CONTACT}/>'),
+        (f'<geom name="{port.name}_xcvr_connector" type="box" '
+         f'pos="0 0 {num(0.5 * (z_front + z_conn))}" '
+         f'size="{vec([0.006, 0.0035, 0.5 * CONNECTOR_LENGTH])}" '
+         f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
+        (f'<geom name="{port.name}_xcvr_boot" type="cylinder" '
+         f'fromto="0 0 {num(z_conn)} 0 0 {num(z_boot)}" size="0.0026" '
+         f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
+        (f'<geom name="{port.name}_xcvr_tab" type="box" '
+         f'pos="0 {num(0.5 * XCVR_HEIGHT - 0.0004)} {num(z_front - 0.5 * PULL_TAB_LENGTH)}" '
+         f'size="{vec([0.004, 0.0004, 0.5 * PULL_TAB_LENGTH])}" '
+         f'rgba="{_TAB_RGBA}" {STATIC_CONTACT}/>'),
+    ]
+    return (f'<body name="{port.transceiver_body}" pos="{vec(rel)}" xyaxes="0 -1 0 0 0 -1">\n'
+            + "\n".join(geoms) + "\n</body>")
+
+
+def switch_xml(layout: SwitchLayout, occupied: Collection[int]) -> str:
+    """Worldbody fragment: rack posts, switch chassis, port recesses, port sites, transceivers.
+
+    Args:
+        layout: Where the switch is.
+        occupied: Port numbers with a seated transceiver.
+    """
+    for n in occupied:
+        port_position(n)
+    lines = [f'<body name="switch" pos="{vec(layout.face_center_world)}">']
+    lines += _chassis_geoms()
+    lines += _rack_geoms(layout)
+    for port in layout.ports:
+        lines += _port_geoms(port)
+        c = _port_center_switch(port.row, port.col)
+        lines.append(f'<site name="{port.site}" pos="{vec(c)}" xyaxes="0 -1 0 0 0 -1" '
+                     f'size="0.002" group="4" rgba="1 0 0 1"/>')
+    for n in sorted(set(occupied)):
+        lines.append(transceiver_xml(layout.port(n), layout))
+    lines.append("</body>")
+    return "\n".join(lines)
