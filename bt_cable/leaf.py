@@ -32,7 +32,7 @@ class LeafOutcome:
     time: float = 0.0
 
 
-class Leaf(py_trees.behaviour.Behaviour):  # type: ignore[misc]
+class Leaf(py_trees.behaviour.Behaviour):
     """A behaviour-tree leaf over the robot abstraction.
 
     Lifecycle (py_trees contract): `__init__` stores parameters only (enough to draw

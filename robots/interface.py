@@ -77,6 +77,20 @@ class Arm(abc.ABC):
         """
 
     @abc.abstractmethod
+    def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
+                              angular_speed: float) -> None:
+        """Start a joint-space motion (not a straight line) that ends with the tool at a pose.
+
+        For free-space moves from far away (UR `moveJ` to an IK solution): the joints
+        interpolate from where they are to an IK solution of `target_world` near the
+        current configuration. It takes at least as long as a straight-line move at the
+        given speeds [m/s, rad/s] would, and no joint exceeds its speed limit.
+
+        Replaces any previous command. Progress is read from `motion_state()`; an
+        unreachable target is a fault.
+        """
+
+    @abc.abstractmethod
     def servo_twist(self, twist_tool: Array) -> None:
         """Command a tool velocity [vx, vy, vz, wx, wy, wz] in the tool frame [m/s, rad/s].
 

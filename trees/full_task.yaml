@@ -2,7 +2,7 @@ bt_cable: 1
 name: full_task
 doc: "Declutter with P4 until the port is clear (retry re-parameterized, fall back to P3, ask the operator), insert the transceiver, withdraw"
 params:
-  insert.depth: 8 cm
+  insert.depth: 6 cm
   comb.length: 4 cm
   comb.direction: left
   rotate.angle: 90 deg

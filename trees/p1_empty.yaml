@@ -2,8 +2,8 @@ bt_cable: 1
 name: p1_empty
 doc: "P1 (paper IV-C): Insert -> Open, from the pre-insert pose in front of the port"
 params:
-  standoff: 12 cm
-  insert.depth: 8 cm
+  standoff: 14 cm
+  insert.depth: 6 cm
   insert.speed: 2 cm/s
   open.angle: 40 deg
 root:

@@ -2,8 +2,8 @@ bt_cable: 1
 name: p1_occupied
 doc: "P1 for an occupied port (paper Table I): Insert -> Open around the cable -> Comb -> Open"
 params:
-  standoff: 12 cm
-  insert.depth: 8 cm
+  standoff: 14 cm
+  insert.depth: 6 cm
   insert.speed: 2 cm/s
   straddle.angle: 15 deg      # opens around the attached cable (about its diameter)
   reposition.length: 2 cm     # about the transceiver's protrusion

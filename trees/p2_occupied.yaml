@@ -2,8 +2,8 @@ bt_cable: 1
 name: p2_occupied
 doc: "P2 for an occupied port (paper Table I): Insert -> Rotate -> Open around -> Comb -> Open"
 params:
-  standoff: 12 cm
-  insert.depth: 8 cm
+  standoff: 14 cm
+  insert.depth: 6 cm
   insert.speed: 2 cm/s
   rotate.angle: 90 deg
   straddle.angle: 15 deg

@@ -2,8 +2,8 @@ bt_cable: 1
 name: p3_empty
 doc: "P3 (paper IV-C): Insert -> Comb -> Open, from the pre-insert pose"
 params:
-  standoff: 12 cm
-  insert.depth: 8 cm
+  standoff: 14 cm
+  insert.depth: 6 cm
   insert.speed: 2 cm/s
   comb.length: 4 cm
   comb.direction: left

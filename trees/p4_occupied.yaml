@@ -2,8 +2,8 @@ bt_cable: 1
 name: p4_occupied
 doc: "P4 for an occupied port (paper Table I): Insert -> Comb -> Rotate -> Open around -> Comb -> Open"
 params:
-  standoff: 12 cm
-  insert.depth: 8 cm
+  standoff: 14 cm
+  insert.depth: 6 cm
   insert.speed: 2 cm/s
   comb.length: 4 cm
   comb.direction: left

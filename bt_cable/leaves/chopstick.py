@@ -53,17 +53,25 @@ def _min_angular_progress(speed: float) -> float:
 
 
 def pre_insert_pose(pose_world_port: Pose, standoff: float, lateral: float, vertical: float,
-                    roll: float = 0.0) -> Pose:
-    """Tool pose in front of the port: tool +z along port +z, `standoff` before the port plane.
+                    roll: float = 0.0, tilt: float = 0.0) -> Pose:
+    """Tool pose aimed at the port: tool +z through the aim point, `standoff` before it.
+
+    The aim point is the port centre offset by `lateral` (port x) and `vertical` (port
+    y). With `tilt` = 0 the tool +z is the port +z; a positive tilt turns the tool axis
+    about the port y axis so that the tool comes in from the port -x side (the tool body
+    leaves the port axis free for the camera and the gripper).
 
     Args:
         pose_world_port: T_world_port.
-        standoff: Distance of the tool origin before the port plane [m].
+        standoff: Distance of the tool origin from the aim point along the tool axis [m].
         lateral: Offset along port x [m].
         vertical: Offset along port y [m].
-        roll: Tool rotation about its +z relative to the port frame [rad].
+        roll: Tool rotation about its own +z [rad].
+        tilt: Tool axis rotation about the port y axis [rad].
     """
-    return (pose_world_port.translated_local([lateral, vertical, -standoff])
+    aim = pose_world_port.translated_local([lateral, vertical, 0.0])
+    return (aim.rotated_local([0.0, 1.0, 0.0], tilt)
+            .translated_local([0.0, 0.0, -standoff])
             .rotated_local([0.0, 0.0, 1.0], roll))
 
 
@@ -76,19 +84,26 @@ def _signed_roll(start: Pose, current: Pose) -> float:
 class MoveToPort(ToolMotionLeaf):
     """Move the chopstick to the pre-insert pose in front of the target port.
 
-    The tool +z is aligned with the port +z (into the switch), its origin `standoff`
-    before the port plane and offset by `lateral` (port x) and `vertical` (port y);
-    `roll` turns the prongs' opening direction about the tool axis.
+    The tool axis points at the port centre (offset by `lateral` along port x and
+    `vertical` along port y), tilted by `tilt` about port y so that the tool comes in
+    from the side and leaves the port axis to the camera and the gripper; the tool
+    origin (the prong tips) is `standoff` from the aim point along the axis. `roll`
+    turns the prongs' opening direction about the tool axis. Moves in joint space.
     """
 
     ARM = "chopstick_arm"
     PARAMS = (
-        _length("standoff", "tool tip distance before the port plane [m]", 0.12, 0.02, 0.5),
+        _length("standoff", "tool tip distance from the aim point along the tool axis [m]",
+                0.14, 0.02, 0.5),
         _length("lateral", "offset along port x (right) [m]", 0.0, -0.1, 0.1),
         _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
         Param("roll", "tool rotation about its axis from the port frame [rad]",
               Kind.QUANTITY, Dimension.ANGLE, 0.0, -math.pi, math.pi),
-        _speed(0.05, hi=0.25),
+        Param("tilt", "tool axis turned about port y, coming in from the port -x side "
+              "(keeps the port axis free for the camera) [rad]",
+              Kind.QUANTITY, Dimension.ANGLE, math.radians(25.0), math.radians(-60.0),
+              math.radians(60.0)),
+        _speed(0.10, hi=0.25),
         Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
               Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0), math.radians(90.0)),
     )
@@ -96,11 +111,12 @@ class MoveToPort(ToolMotionLeaf):
     def plan(self, start: Pose) -> MotionPlan:
         p = self.params
         self._target = pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
-                                       p["lateral"], p["vertical"], p["roll"])
+                                       p["lateral"], p["vertical"], p["roll"], p["tilt"])
         distance, _ = start.error_to(self._target)
         self._speeds = (p["speed"], p["angular_speed"])
         # Stall measure: nominal time to go [s]; it must shrink by 0.1 s per window.
-        return MotionPlan(self._target, distance, p["speed"], p["angular_speed"], 0.1)
+        return MotionPlan(self._target, distance, p["speed"], p["angular_speed"], 0.1,
+                          joint_space=True)
 
     def progress(self, start: Pose, current: Pose) -> float:
         return start.error_to(self._target)[0] - current.error_to(self._target)[0]
@@ -130,10 +146,11 @@ class Insert(ToolMotionLeaf):
 
     ARM = "chopstick_arm"
     PARAMS = (
-        _length("depth", "insertion distance along the tool axis [m]", 0.08, 0.005, 0.25),
+        _length("depth", "insertion distance along the tool axis [m]", 0.06, 0.005, 0.25),
         _speed(0.02),
+        # Neighbouring modules, connectors and boots stand about 6 cm out of the face.
         _length("face_clearance", "least distance kept from the port plane [m]",
-                0.01, 0.0, 0.1),
+                0.065, 0.0, 0.15),
     )
 
     def plan(self, start: Pose) -> MotionPlan | None:

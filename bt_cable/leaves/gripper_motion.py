@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 from bt_cable.errors import BtCableError
 from bt_cable.leaf import Leaf, Status
@@ -31,6 +32,8 @@ class _PoseTarget(ToolMotionLeaf):
     """A move to a pose computed from the port; progress is distance covered [m]."""
 
     ARM = "gripper_arm"
+    #: Move in joint space (free-space moves from far away) instead of a straight line.
+    JOINT_SPACE: ClassVar[bool] = False
 
     def target_pose(self) -> Pose | None:
         raise NotImplementedError
@@ -42,7 +45,7 @@ class _PoseTarget(ToolMotionLeaf):
         self._target = target
         self._speeds = (float(self.params["speed"]), float(self.params["angular_speed"]))
         distance, _ = start.error_to(target)
-        return MotionPlan(target, distance, *self._speeds, 0.1)
+        return MotionPlan(target, distance, *self._speeds, 0.1, joint_space=self.JOINT_SPACE)
 
     def progress(self, start: Pose, current: Pose) -> float:
         return start.error_to(self._target)[0] - current.error_to(self._target)[0]
@@ -90,8 +93,10 @@ class ViewPort(_PoseTarget):
 
     The camera's optical axis (+z) is aligned with the port +z and its image axes with
     port x and y, `distance` before the port plane. The camera's mounting on the arm is
-    measured from one capture when the leaf starts.
+    measured from one capture when the leaf starts. Moves in joint space.
     """
+
+    JOINT_SPACE = True
 
     PARAMS = (
         _length("distance", "camera distance before the port plane [m]", 0.15, 0.03, 0.6),

@@ -32,6 +32,8 @@ class MotionPlan:
         linear_speed: TCP speed [m/s].
         angular_speed: Tool rotation speed [rad/s].
         min_progress: Least progress per stall window (m or rad) before "stalled".
+        joint_space: Move in joint space (free-space moves from far away) rather than
+            along a straight line.
     """
 
     target: Pose
@@ -39,6 +41,7 @@ class MotionPlan:
     linear_speed: float
     angular_speed: float
     min_progress: float
+    joint_space: bool = False
 
 
 class ToolMotionLeaf(Leaf):
@@ -106,8 +109,8 @@ class ToolMotionLeaf(Leaf):
         now = self.now()
         self._deadline = now + self._time_limit
         self._stall = StallMonitor(now, 0.0, plan.min_progress)
-        arm.move_tool(plan.target, linear_speed=plan.linear_speed,
-                      angular_speed=plan.angular_speed)
+        move = arm.move_tool_joint_space if plan.joint_space else arm.move_tool
+        move(plan.target, linear_speed=plan.linear_speed, angular_speed=plan.angular_speed)
 
     def step(self) -> Status:
         assert self._plan is not None and self._stall is not None  # set by start()

@@ -61,7 +61,12 @@ PORT_STATES = ("empty", "occupied")
 _YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
 PARK_QPOS: tuple[float, ...] = (0.0, -2.2, 2.4, -1.77, -1.5708, 0.0)
-"""Arm joints while the cables settle: tool folded back and up, clear of the cables [rad]."""
+"""Chopstick arm joints while the cables settle: tool folded back and up, clear of the
+cables and out to the arm's own side (+y) [rad]."""
+
+GRIPPER_PARK_QPOS: tuple[float, ...] = (-1.035, -2.2, 2.4, -1.77, -1.5708, 0.0)
+"""The gripper arm's park pose: the mirror image, its tool out to its side (-y), so that
+neither parked tool is in the other arm's way [rad]."""
 
 
 @dataclass(frozen=True)
@@ -276,14 +281,15 @@ def cable_ports(target_port: int, n_cables: int, occupied_target: bool) -> list[
     return chosen[:n_cables]
 
 
-def _arm_names(arm: ArmMjcf, tool: ToolMjcf, base: tuple[float, float, float]) -> ArmNames:
+def _arm_names(arm: ArmMjcf, tool: ToolMjcf, base: tuple[float, float, float],
+               park: tuple[float, ...]) -> ArmNames:
     rot = np.diag([-1.0, -1.0, 1.0])  # yaw pi: the arm's base x points away from the switch
     return ArmNames(prefix=arm.prefix, joints=arm.joint_names, actuators=arm.actuator_names,
                     base_body=arm.base_body, flange_site=arm.flange_site,
                     force_sensor=arm.force_sensor, torque_sensor=arm.torque_sensor,
                     tcp_site=tool.tcp_site, tool_actuator=tool.actuator_name,
                     tool_joints=tool.joint_names, base_pose_world=Pose(rot, np.array(base)),
-                    park_qpos=PARK_QPOS)
+                    park_qpos=park)
 
 
 def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
@@ -350,8 +356,9 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
             equalities.append(tool.equality)
             tendons.append(tool.tendon)
             contacts.append(tool.contact)
-        chop_names = _arm_names(chop_arm, chop_tool, cfg.chopstick_base)
-        grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base)
+        chop_names = _arm_names(chop_arm, chop_tool, cfg.chopstick_base, PARK_QPOS)
+        grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base,
+                                GRIPPER_PARK_QPOS)
         camera = grip_tool.camera
     world += [cable_xml(r, cfg.physics) for r in routes]
 

@@ -54,7 +54,7 @@ def test_one_update_does_one_tick_of_work(name: str) -> None:
     if name in {"Open", "Close"}:
         cell.chopstick._opening = 0.3 if name == "Close" else 0.0
     if name in {"Insert", "Rotate", "Comb", "Withdraw"}:
-        cell.place_chopstick_tip(0.0, 0.0, -0.12)
+        cell.place_chopstick_tip(0.0, 0.0, -0.14)
     if name in {"Search"}:
         cell.place_gripper_tip(0.0, 0.0, -0.002)
     leaf = REGISTRY.get(name).factory(name, {})

@@ -17,12 +17,13 @@ def port_coords(cell: FakeCell) -> np.ndarray:
     return cell.port_pose.inverse().apply(cell.chopstick_arm.tool_pose().translation)
 
 
-def at_pre_insert(cell: FakeCell, standoff: float = 0.12) -> None:
+def at_pre_insert(cell: FakeCell, standoff: float = 0.14) -> None:
     cell.place_chopstick_tip(0.0, 0.0, -standoff)
 
 
 def test_move_to_port_aligns_the_tool_with_the_port(cell: FakeCell, make) -> None:
-    leaf = make(MoveToPort, standoff="10 cm", lateral="1 cm", vertical="-2 cm")  # 2 cm up
+    leaf = make(MoveToPort, standoff="10 cm", lateral="1 cm", vertical="-2 cm",  # 2 cm up
+                tilt="0 deg")
     assert run_leaf(leaf, cell) == Status.SUCCESS
     pose = cell.chopstick_arm.tool_pose()
     np.testing.assert_allclose(port_coords(cell), [0.01, -0.02, -0.10], atol=1e-4)
@@ -31,16 +32,26 @@ def test_move_to_port_aligns_the_tool_with_the_port(cell: FakeCell, make) -> Non
 
 
 def test_move_to_port_roll_turns_the_prongs(cell: FakeCell, make) -> None:
-    assert run_leaf(make(MoveToPort, roll="90 deg"), cell) == Status.SUCCESS
+    assert run_leaf(make(MoveToPort, roll="90 deg", tilt="0 deg"), cell) == Status.SUCCESS
     x_tool = cell.chopstick_arm.tool_pose().rotation[:, 0]
     np.testing.assert_allclose(x_tool, cell.port_pose.rotation[:, 1], atol=1e-3)
 
 
+def test_move_to_port_tilt_aims_at_the_port_from_the_side(cell: FakeCell, make) -> None:
+    assert run_leaf(make(MoveToPort, standoff="10 cm", tilt="30 deg"), cell) == Status.SUCCESS
+    pose = cell.chopstick_arm.tool_pose()
+    port = cell.port_pose
+    axis_port = port.rotation.T @ pose.rotation[:, 2]
+    np.testing.assert_allclose(axis_port, [0.5, 0.0, np.sqrt(3) / 2], atol=1e-3)
+    # The tip is 10 cm from the port centre along that axis, on the port -x side.
+    np.testing.assert_allclose(port_coords(cell), -0.10 * axis_port, atol=1e-4)
+
+
 def test_insert_moves_along_the_tool_axis_by_depth(cell: FakeCell, make) -> None:
     at_pre_insert(cell)
-    leaf = make(Insert, depth="6 cm", speed="3 cm/s")
+    leaf = make(Insert, depth="6 cm", speed="3 cm/s", face_clearance="1 cm")
     assert run_leaf(leaf, cell) == Status.SUCCESS
-    np.testing.assert_allclose(port_coords(cell), [0.0, 0.0, -0.06], atol=1e-4)
+    np.testing.assert_allclose(port_coords(cell), [0.0, 0.0, -0.08], atol=1e-4)
     assert leaf.outcome.evidence["depth"] == pytest.approx(0.06, abs=1e-4)
     assert leaf.outcome.reason == "inserted 6.0 cm"
     assert cell.clock.now() == pytest.approx(2.0, abs=0.05)  # 6 cm at 3 cm/s
@@ -58,7 +69,7 @@ def test_insert_refuses_open_prongs(cell: FakeCell, make) -> None:
 
 def test_insert_refuses_to_reach_the_switch_face(cell: FakeCell, make) -> None:
     at_pre_insert(cell, standoff=0.05)
-    leaf = make(Insert, depth="8 cm")
+    leaf = make(Insert, depth="8 cm", face_clearance="1 cm")
     assert run_leaf(leaf, cell) == Status.FAILURE
     assert leaf.outcome.reason == ("Insert of 8.0 cm would bring the tip to -3.0 cm before the "
                                    "port plane (keep at least 1.0 cm)")
@@ -68,7 +79,7 @@ def test_insert_refuses_to_reach_the_switch_face(cell: FakeCell, make) -> None:
 def test_insert_stall_reports_the_depth_reached(cell: FakeCell, make) -> None:
     at_pre_insert(cell)
     cell.chopstick_arm.inject_stall(after=0.031)
-    leaf = make(Insert, depth="8 cm")
+    leaf = make(Insert, depth="8 cm", face_clearance="1 cm")
     assert run_leaf(leaf, cell) == Status.FAILURE
     assert leaf.outcome.reason == "Insert stalled at 3.1 cm of 8.0 cm"
     ev = leaf.outcome.evidence
@@ -83,7 +94,7 @@ def test_insert_stall_reports_the_depth_reached(cell: FakeCell, make) -> None:
 def test_insert_time_limit_on_the_backend_clock(cell: FakeCell, make) -> None:
     at_pre_insert(cell)
     cell.chopstick_arm.speed_scale = 0.3  # slow but progressing: no stall
-    leaf = make(Insert, depth="8 cm", speed="2 cm/s")
+    leaf = make(Insert, depth="8 cm", speed="2 cm/s", face_clearance="1 cm")
     assert run_leaf(leaf, cell) == Status.FAILURE
     limit = 1.5 * 0.08 / 0.02 + 2.0
     assert leaf.outcome.evidence["time_limit"] == pytest.approx(limit)

@@ -97,10 +97,13 @@ def test_settle_holds_the_parked_arms() -> None:
     model, data = build(spec)
     qadr = [model.joint(j).qposadr[0] for j in spec.chopstick.joints + spec.gripper.joints]
     settle(model, data, 0.1)
-    np.testing.assert_array_equal(data.qpos[qadr], list(spec.chopstick.park_qpos) * 2)
-    # Parked tools are well clear of the cables.
-    tcp = data.site(spec.chopstick.tcp_site).xpos
-    assert np.min(np.linalg.norm(data.flexvert_xpos - tcp, axis=1)) > 0.2
+    np.testing.assert_array_equal(
+        data.qpos[qadr], list(spec.chopstick.park_qpos) + list(spec.gripper.park_qpos))
+    # Parked tools are well clear of the cables, and each is out on its own arm's side.
+    for arm in (spec.chopstick, spec.gripper):
+        tcp = data.site(arm.tcp_site).xpos
+        assert np.min(np.linalg.norm(data.flexvert_xpos - tcp, axis=1)) > 0.2
+        assert abs(tcp[1]) > abs(arm.base_pose_world.translation[1])
 
 
 def test_randomization_values_are_in_the_paper_ranges() -> None:

@@ -162,6 +162,12 @@ class FakeArm(Arm):
         self._state = MotionState.MOVING
         self._travelled = 0.0
 
+    def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
+                              angular_speed: float) -> None:
+        # Kinematic double: the tool path is the same as move_tool's.
+        self.move_tool(target_world, linear_speed=linear_speed, angular_speed=angular_speed)
+        self.commands[-1] = "move_tool_joint_space"
+
     def servo_twist(self, twist_tool: Array) -> None:
         twist = np.asarray(twist_tool, dtype=float)
         if twist.shape != (6,) or not np.all(np.isfinite(twist)):

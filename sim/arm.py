@@ -1,0 +1,399 @@
+"""A simulated UR5e: Cartesian commands tracked by differential IK on MuJoCo position servos."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
+from bt_cable.robots.interface import Arm, Fault, MotionState
+from bt_cable.robots.pose import Pose, rotation_about, rotation_log
+from bt_cable.robots.ur5e.mjcf import servo_ctrl
+from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
+from bt_cable.sim.scene.cell import ArmNames
+
+Array = npt.NDArray[np.float64]
+
+#: A pose target counts as reached within this distance [m] and angle [rad].
+REACH_TOLERANCE = (1.0e-3, np.deg2rad(0.5))
+
+#: Fraction of the measured pose error the IK corrects per physics step.
+IK_GAIN = 0.2
+
+#: A wrist force above this [N] triggers a protective stop (the UR5e's default limit).
+PROTECTIVE_STOP_FORCE = 150.0
+
+#: Largest joint-space distance [rad] the servo reference may lead the measured joints
+#: by (bounds the force an obstructed arm builds up; the whole lead vector is scaled).
+MAX_SERVO_LEAD = 0.01
+
+
+class _Mode(Enum):
+    HOLD = "hold"
+    PATH = "path"
+    JOINT = "joint"
+    TWIST = "twist"
+
+
+#: Joint speed used by joint-space moves [rad/s] (below the UR5e's limits).
+JOINT_MOVE_SPEED = 1.0
+
+#: IK iterations and tolerance [m, rad] for the goal configuration of a joint-space move.
+JOINT_MOVE_IK_ITERATIONS = 500
+JOINT_MOVE_IK_TOLERANCE = (1e-5, 1e-4)
+
+
+@dataclass
+class _JointPath:
+    """A joint-space motion with a cubic time law."""
+
+    start: Array
+    goal: Array
+    target: Pose
+    t0: float
+    duration: float
+
+    def reference(self, t: float) -> tuple[Array, Array]:
+        """Joint reference [rad] and its speed [rad/s] at time t."""
+        if self.duration <= 0.0:
+            return self.goal, np.zeros_like(self.goal)
+        tau = min(1.0, max(0.0, (t - self.t0) / self.duration))
+        s = 3.0 * tau * tau - 2.0 * tau**3
+        ds = (6.0 * tau - 6.0 * tau * tau) / self.duration if tau < 1.0 else 0.0
+        delta = self.goal - self.start
+        return self.start + s * delta, ds * delta
+
+
+#: Accelerations of straight-line tool motions [m/s^2, rad/s^2].
+LINEAR_ACCELERATION = 0.5
+ANGULAR_ACCELERATION = 2.0
+
+
+@dataclass
+class _Path:
+    """A straight-line tool motion with a trapezoidal speed profile.
+
+    The path parameter s goes from 0 to 1: it ramps up to its cruise rate `rate` [1/s]
+    over `ramp` [s], cruises, and ramps down, so the tool moves at the commanded speed
+    for most of the way (a leaf that budgets distance / speed is not surprised).
+    """
+
+    start: Pose
+    target: Pose
+    t0: float
+    rate: float
+    ramp: float
+    axis_angle: Array  # rotation start -> target, in the start's tool axes [rad]
+
+    @staticmethod
+    def plan(start: Pose, target: Pose, t0: float, linear_speed: float,
+             angular_speed: float) -> _Path:
+        distance, angle = start.error_to(target)
+        nominal = max(distance / linear_speed, angle / angular_speed)
+        axis_angle = rotation_log(start.rotation.T @ target.rotation)
+        if nominal <= 0.0:
+            return _Path(start, target, t0, 0.0, 0.0, axis_angle)
+        ramp = max(linear_speed / LINEAR_ACCELERATION, angular_speed / ANGULAR_ACCELERATION)
+        ramp = min(ramp, nominal)  # short moves: a triangle reaching a lower peak rate
+        rate = 1.0 / nominal if ramp < nominal else 1.0 / ramp
+        return _Path(start, target, t0, rate, ramp, axis_angle)
+
+    @property
+    def duration(self) -> float:
+        return 0.0 if self.rate == 0.0 else 1.0 / self.rate + self.ramp
+
+    def _s(self, t: float) -> tuple[float, float]:
+        """Path parameter and its rate at time t."""
+        if self.rate == 0.0:
+            return 1.0, 0.0
+        tau = t - self.t0
+        total, ramp, rate = self.duration, self.ramp, self.rate
+        if tau <= 0.0:
+            return 0.0, 0.0
+        if tau >= total:
+            return 1.0, 0.0
+        if tau < ramp:
+            return 0.5 * rate * tau * tau / ramp, rate * tau / ramp
+        if tau > total - ramp:
+            rest = total - tau
+            return 1.0 - 0.5 * rate * rest * rest / ramp, rate * rest / ramp
+        return rate * (tau - 0.5 * ramp), rate
+
+    def reference(self, t: float) -> tuple[Pose, Array]:
+        """Reference tool pose at time t and its twist in the reference tool axes."""
+        s, ds = self._s(t)
+        dp = self.target.translation - self.start.translation
+        angle = float(np.linalg.norm(self.axis_angle))
+        if angle > 1e-12:
+            rot = self.start.rotation @ rotation_about(self.axis_angle, s * angle)
+        else:
+            rot = self.start.rotation
+        pose = Pose(rot, self.start.translation + s * dp)
+        twist = np.empty(6)
+        twist[:3] = rot.T @ (ds * dp)
+        twist[3:] = ds * self.axis_angle  # constant axis in tool axes
+        return pose, twist
+
+
+class SimArm(Arm):
+    """One UR5e of the MuJoCo cell.
+
+    The TCP reference (a straight-line path, or an integrated twist) is turned into a
+    joint step by `DiffIK` from the measured joint positions at every physics step, and
+    sent to the joint servos with velocity feed-forward (`servo_ctrl`). Holding costs no
+    IK: the servos keep the last reference.
+
+    Args:
+        model: The compiled scene.
+        data: Its state.
+        names: Element names of this arm (from the scene spec).
+        solver: QP solver of the IK.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, names: ArmNames,
+                 solver: str = "daqp") -> None:
+        self.name = names.prefix.rstrip("_")
+        self._model = model
+        self._data = data
+        self._names = names
+        self._qadr = np.array([model.joint(j).qposadr[0] for j in names.joints])
+        self._dadr = np.array([model.joint(j).dofadr[0] for j in names.joints])
+        self._act = np.array([model.actuator(a).id for a in names.actuators])
+        self._tcp_site = model.site(names.tcp_site).id
+        flange_body = model.site(names.flange_site).bodyid[0]
+        self._tool_bodies = self._subtree(model, int(flange_body))
+        # Indexed by geom id + 1, so that "no geom" (-1, a flex side) reads False.
+        self._is_tool_geom = np.zeros(model.ngeom + 1, dtype=bool)
+        self._is_tool_geom[1:] = np.isin(model.geom_bodyid, self._tool_bodies)
+        self._f6 = np.zeros(6)
+        pose_world_flange = self._site_pose(model.site(names.flange_site).id)
+        pose_flange_tcp = pose_world_flange.inverse() @ self._site_pose(self._tcp_site)
+        pin_model = build_pinocchio_model(pose_world_base=names.base_pose_world,
+                                          pose_tool0_tcp=pose_flange_tcp)
+        self._ik = DiffIK(pin_model, frame="tcp", solver=solver, dt=model.opt.timestep,
+                          gain=IK_GAIN)
+        # Offline solver for joint-space goals: large steps, no servo in the loop.
+        self._ik_offline = DiffIK(pin_model, frame="tcp", solver=solver, dt=0.01, gain=1.0)
+        self._mode = _Mode.HOLD
+        self._path: _Path | None = None
+        self._joint_path: _JointPath | None = None
+        self._twist_tool = np.zeros(6)
+        self._twist_ref: Pose | None = None
+        self._q_hold = data.qpos[self._qadr].copy()
+        self._q_cmd = self._q_hold.copy()
+        self._fault: Fault | None = None
+        self._reached = False
+        data.ctrl[self._act] = servo_ctrl(self._q_hold)
+
+    @staticmethod
+    def _subtree(model: mujoco.MjModel, root: int) -> Array:
+        bodies = [b for b in range(model.nbody) if _is_descendant(model, b, root)]
+        return np.array(bodies, dtype=np.int64)
+
+    def _site_pose(self, site: int) -> Pose:
+        return Pose(self._data.site_xmat[site].reshape(3, 3), self._data.site_xpos[site])
+
+    # -- Arm interface --------------------------------------------------------------
+    def tool_pose(self) -> Pose:
+        return self._site_pose(self._tcp_site)
+
+    def joint_positions(self) -> Array:
+        """Measured joint positions [rad]."""
+        return np.array(self._data.qpos[self._qadr])
+
+    def move_tool(self, target_world: Pose, *, linear_speed: float,
+                  angular_speed: float) -> None:
+        if not (linear_speed > 0.0 and angular_speed > 0.0):
+            raise ValueError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
+                             f"{angular_speed}")
+        start = self._reference_now()
+        self._path = _Path.plan(start, target_world, float(self._data.time), linear_speed,
+                                angular_speed)
+        self._mode = _Mode.PATH
+        self._reached = False
+
+    def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
+                              angular_speed: float) -> None:
+        if not (linear_speed > 0.0 and angular_speed > 0.0):
+            raise ValueError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
+                             f"{angular_speed}")
+        q_start = self.joint_positions()
+        q_goal = self._solve_ik(q_start, target_world)
+        if q_goal is None:
+            self._fault = Fault("IK: joint-space target unreachable",
+                                {"x": float(target_world.translation[0]),
+                                 "y": float(target_world.translation[1]),
+                                 "z": float(target_world.translation[2]),
+                                 "time": float(self._data.time)})
+            self.stop()
+            return
+        distance, angle = self.tool_pose().error_to(target_world)
+        # A cubic time law peaks at 1.5x the mean joint speed, within the UR5e's limits.
+        duration = max(distance / linear_speed, angle / angular_speed,
+                       float(np.max(np.abs(q_goal - q_start))) / JOINT_MOVE_SPEED)
+        self._joint_path = _JointPath(q_start, q_goal, target_world, float(self._data.time),
+                                      duration)
+        self._mode = _Mode.JOINT
+        self._reached = False
+
+    def _solve_ik(self, q0: Array, target: Pose) -> Array | None:
+        """An IK solution of `target` near `q0` (iterated differential IK), or None."""
+        q = q0.copy()
+        for _ in range(JOINT_MOVE_IK_ITERATIONS):
+            try:
+                dq = self._ik_offline.step(q, target_pose_world=target)
+            except IKInfeasibleError:
+                return None
+            q += dq
+            if float(np.max(np.abs(dq))) < 1e-9:
+                break
+        dp, dr = self._ik_offline.fk(q).error_to(target)
+        ok = dp < JOINT_MOVE_IK_TOLERANCE[0] and dr < JOINT_MOVE_IK_TOLERANCE[1]
+        return q if ok else None
+
+    def servo_twist(self, twist_tool: Array) -> None:
+        tw = np.asarray(twist_tool, dtype=float)
+        if tw.shape != (6,) or not np.all(np.isfinite(tw)):
+            raise ValueError(f"{self.name}: twist must be 6 finite numbers, got {tw}")
+        if self._mode is not _Mode.TWIST:
+            self._twist_ref = self._reference_now()
+        self._twist_tool = tw.copy()
+        self._mode = _Mode.TWIST
+        self._reached = False
+
+    def motion_state(self) -> MotionState:
+        if self._fault is not None:
+            return MotionState.FAULT
+        if self._mode in (_Mode.PATH, _Mode.JOINT):
+            return MotionState.REACHED if self._reached else MotionState.MOVING
+        if self._mode is _Mode.TWIST:
+            return MotionState.MOVING
+        return MotionState.IDLE
+
+    def wrench_tool(self) -> Array:
+        """External wrench on the tool (everything below the flange), at the TCP, in tool axes.
+
+        An ideal wrist F/T sensor with perfect payload compensation: the sum of the
+        contact forces on the tool's geoms from anything outside the tool (scenery,
+        cables, the other arm). Flex (cable) contacts are included.
+        """
+        m, d = self._model, self._data
+        pose = self.tool_pose()
+        force = np.zeros(3)
+        torque = np.zeros(3)
+        ncon = d.ncon
+        if ncon:
+            geoms = d.contact.geom[:ncon]
+            g1_tool = self._is_tool_geom[geoms[:, 0] + 1]
+            g2_tool = self._is_tool_geom[geoms[:, 1] + 1]
+            picked = np.nonzero((g1_tool != g2_tool) & (d.contact.efc_address[:ncon] >= 0))[0]
+            f6 = self._f6
+            for i in picked:
+                mujoco.mj_contactForce(m, d, int(i), f6)
+                frame = d.contact.frame[i].reshape(3, 3)  # rows: normal, tangent1, tangent2
+                f_world = frame.T @ f6[:3]  # the force geom1 exerts on geom2
+                if g1_tool[i]:
+                    f_world = -f_world
+                force += f_world
+                torque += np.cross(d.contact.pos[i] - pose.translation, f_world)
+        rt = pose.rotation.T
+        return np.concatenate([rt @ force, rt @ torque])
+
+    def stop(self) -> None:
+        self._q_hold = self.joint_positions()
+        self._q_cmd = self._q_hold.copy()
+        self._mode = _Mode.HOLD
+        self._path = None
+        self._data.ctrl[self._act] = servo_ctrl(self._q_hold)
+
+    def fault(self) -> Fault | None:
+        return self._fault
+
+    def check_protective_stop(self) -> None:
+        """Stop with a fault when the wrist force exceeds the protective-stop limit."""
+        if self._fault is not None:
+            return
+        force = float(np.linalg.norm(self.wrench_tool()[:3]))
+        if force > PROTECTIVE_STOP_FORCE:
+            self._fault = Fault("protective stop: wrist force limit exceeded",
+                                {"force": force, "limit": PROTECTIVE_STOP_FORCE,
+                                 "time": float(self._data.time)})
+            self.stop()
+
+    # -- control ------------------------------------------------------------------------
+    def _reference_now(self) -> Pose:
+        """Where the current command wants the tool now (measured pose when holding)."""
+        if self._mode is _Mode.PATH and self._path is not None:
+            return self._path.reference(float(self._data.time))[0]
+        if self._mode is _Mode.JOINT and self._joint_path is not None:
+            q_ref, _ = self._joint_path.reference(float(self._data.time))
+            return self._ik.fk(q_ref)
+        if self._mode is _Mode.TWIST and self._twist_ref is not None:
+            return self._twist_ref
+        return self.tool_pose()
+
+    def control(self, dt: float) -> None:
+        """Compute the servo controls for the next physics step of `dt` [s]."""
+        if self._mode is _Mode.HOLD or self._fault is not None:
+            return
+        t_next = float(self._data.time) + dt
+        if self._mode is _Mode.JOINT:
+            self._control_joint(t_next, dt)
+            return
+        if self._mode is _Mode.PATH:
+            assert self._path is not None
+            ref, twist = self._path.reference(t_next)
+            if t_next >= self._path.t0 + self._path.duration:
+                dp, dr = self.tool_pose().error_to(self._path.target)
+                self._reached = dp <= REACH_TOLERANCE[0] and dr <= REACH_TOLERANCE[1]
+        else:
+            assert self._twist_ref is not None
+            tw = self._twist_tool
+            ref = self._twist_ref.translated_local(tw[:3] * dt)
+            if np.any(tw[3:]):
+                ref = ref.rotated_local(tw[3:], float(np.linalg.norm(tw[3:])) * dt)
+            self._twist_ref = ref
+            twist = tw
+        q = self.joint_positions()
+        try:
+            dq = self._ik.step(q, target_pose_world=ref, twist_frame=twist)
+        except IKInfeasibleError as exc:
+            self._fault = Fault(f"IK infeasible: {exc}", {"time": float(self._data.time)})
+            self.stop()
+            return
+        # The servo reference integrates the IK steps (computed on the measured pose), so
+        # a steady load (cables pushing back) leaves no steady tracking error.
+        lead = self._q_cmd + dq - q
+        norm = float(np.linalg.norm(lead))
+        if norm > MAX_SERVO_LEAD:
+            lead *= MAX_SERVO_LEAD / norm
+        q_cmd = q + lead
+        qd_ref = (q_cmd - self._q_cmd) / dt  # the reference's own speed: ~0 when blocked
+        self._q_cmd = q_cmd
+        self._data.ctrl[self._act] = servo_ctrl(q_cmd, qd_ref)
+
+
+    def _control_joint(self, t_next: float, dt: float) -> None:
+        assert self._joint_path is not None
+        path = self._joint_path
+        if t_next >= path.t0 + path.duration:
+            # Arrived in joint space: close the loop on the measured tool pose from here
+            # (a path of zero length), which removes the servo's residual error.
+            self._path = _Path.plan(path.target, path.target, t_next, 1.0, 1.0)
+            self._mode = _Mode.PATH
+            self.control(dt)
+            return
+        q_ref, qd_ref = path.reference(t_next)
+        self._q_cmd = q_ref
+        self._data.ctrl[self._act] = servo_ctrl(q_ref, qd_ref)
+
+def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return root == 0

@@ -1,0 +1,217 @@
+"""The MuJoCo backend: a randomized cable scene behind the robot abstraction."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from bt_cable.backends import BackendOptions
+from bt_cable.errors import BackendError, BtCableError
+from bt_cable.robots.interface import Cell, Fault, PortInfo
+from bt_cable.robots.pose import Pose
+from bt_cable.sim.arm import SimArm
+from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
+from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scene, settle
+from bt_cable.sim.scene.switch import XCVR_WIDTH
+
+#: A joint speed above this [rad/s or m/s] means the physics has diverged.
+DIVERGENCE_SPEED = 1.0e3
+
+_INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                         mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Backend settings beyond the scene (from `BackendOptions.extra`).
+
+    Attributes:
+        settle_time: Simulated time the cables settle with the tools parked [s].
+        port_noise: Standard deviation of the error of the believed port position, per
+            axis in the port plane [m] (0: the port pose is known exactly).
+        camera_width: Wrist camera image width [px].
+        camera_height: Wrist camera image height [px].
+        ik_solver: QP solver of the arms' differential IK.
+    """
+
+    settle_time: float = 1.5
+    port_noise: float = 0.0
+    camera_width: int = 320
+    camera_height: int = 240
+    ik_solver: str = "daqp"
+
+    @staticmethod
+    def from_extra(extra: dict[str, Any]) -> SimSettings:
+        known = set(SimSettings.__dataclass_fields__)
+        unknown = sorted(set(extra) - known)
+        if unknown:
+            raise BackendError(f"sim backend: unknown option(s) {', '.join(unknown)}; "
+                               f"known: {', '.join(sorted(known))}")
+        settings = SimSettings(**extra)
+        if settings.settle_time < 0 or settings.port_noise < 0:
+            raise BackendError("sim backend: settle_time and port_noise must be >= 0")
+        return settings
+
+
+@dataclass
+class SceneReport:
+    """What was built: for the run record."""
+
+    seed: int
+    scene: dict[str, Any]
+    settle_wall_time: float
+    settle_kinetic_energy: tuple[float, float]
+    build_wall_time: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class SimCell(Cell):
+    """The dual-UR5e cell in MuJoCo.
+
+    Physics steps at the scene's timestep; both arms' controllers run every step.
+    `advance(dt)` steps the physics for `dt` of simulated time and then checks the state
+    for divergence (a recorded fault, never a crash).
+
+    Args:
+        spec: The generated scene.
+        model: Its compiled model (arms parked, cables settled).
+        data: Its state.
+        rng: Generator for sensor and calibration noise.
+        settings: Backend settings.
+    """
+
+    chopstick_arm: SimArm
+    gripper_arm: SimArm
+    chopstick: SimChopstick
+    gripper: SimGripper
+    camera: SimCamera
+    scene_report: SceneReport | None = None
+
+    def __init__(self, spec: SceneSpec, model: mujoco.MjModel, data: mujoco.MjData,
+                 rng: np.random.Generator, settings: SimSettings) -> None:
+        if spec.chopstick is None or spec.gripper is None or spec.camera is None:
+            raise BackendError("sim backend: the scene has no arms (with_arms=False)")
+        self.spec = spec
+        self.model = model
+        self.data = data
+        self.settings = settings
+        self.clock = SimClock(data)
+        self.chopstick_arm = SimArm(model, data, spec.chopstick, solver=settings.ik_solver)
+        self.gripper_arm = SimArm(model, data, spec.gripper, solver=settings.ik_solver)
+        self.chopstick = SimChopstick(model, data, spec.chopstick.tool_actuator,
+                                      spec.chopstick.tool_joints[0])
+        self.gripper = SimGripper(model, data, spec.gripper.tool_actuator,
+                                  spec.gripper.tool_joints, object_width=XCVR_WIDTH)
+        ignore = spec.target_cable_flex_id if spec.config.port_state == "occupied" else None
+        self.camera = SimCamera(model, data, spec.camera, width=settings.camera_width,
+                                height=settings.camera_height, ignore_cable=ignore)
+        noise = rng.normal(0.0, settings.port_noise, size=2) if settings.port_noise else \
+            np.zeros(2)
+        self._port = PortInfo(
+            pose_world=spec.target_pose_world.translated_local([noise[0], noise[1], 0.0]),
+            width=spec.port_width, height=spec.port_height,
+            occupied=spec.config.port_state == "occupied")
+        self._fault: Fault | None = None
+        self._warnings_at_start = self._instability_warnings()
+        self._dt = float(model.opt.timestep)
+        self.physics_steps = 0
+
+    def target_port(self) -> PortInfo:
+        return self._port
+
+    def true_port_pose(self) -> Pose:
+        """T_world_port of the real target port (what the noisy belief is off from)."""
+        return self.spec.target_pose_world
+
+    def advance(self, dt: float) -> None:
+        if self._fault is not None:
+            return
+        steps = max(1, round(dt / self._dt))
+        m, d = self.model, self.data
+        arms = (self.chopstick_arm, self.gripper_arm)
+        for _ in range(steps):
+            for arm in arms:
+                arm.control(self._dt)
+            self.chopstick.control(self._dt)
+            mujoco.mj_step(m, d)
+        self.physics_steps += steps
+        self._check_divergence()
+        if self._fault is None:
+            for arm in arms:
+                arm.check_protective_stop()
+
+    def _instability_warnings(self) -> int:
+        w = self.data.warning
+        return sum(int(w[k].number) for k in _INSTABILITY_WARNINGS)
+
+    def _check_divergence(self) -> None:
+        d = self.data
+        speed = float(np.max(np.abs(d.qvel))) if d.qvel.size else 0.0
+        # MuJoCo resets the state itself when it meets a non-finite value, and counts a
+        # warning: either is a divergence.
+        warned = self._instability_warnings() > self._warnings_at_start
+        if warned or not (np.all(np.isfinite(d.qpos)) and np.isfinite(speed)) or \
+                speed > DIVERGENCE_SPEED:
+            self._fault = Fault("physics diverged",
+                                {"time": float(d.time), "max_speed": speed,
+                                 "mujoco_warnings": float(self._instability_warnings())})
+            self.safe_stop()
+
+    def health(self) -> Fault | None:
+        return self._fault
+
+    def safe_stop(self) -> None:
+        for arm in (self.chopstick_arm, self.gripper_arm):
+            arm.stop()
+
+    def close(self) -> None:
+        self.camera.close()
+
+    def pose_in_front_of_port(self, standoff: float) -> Pose:
+        """A tool pose on the port axis, `standoff` [m] before the port opening."""
+        return self.spec.target_pose_world.translated_local([0.0, 0.0, -standoff])
+
+
+def scene_config(options: BackendOptions) -> SceneConfig:
+    """The scene a set of backend options asks for."""
+    kwargs: dict[str, Any] = {"preset": options.scene or "default"}
+    if options.cables is not None:
+        kwargs["n_cables"] = options.cables
+    if options.segments is not None:
+        kwargs["segments"] = options.segments
+    if options.port_state is not None:
+        kwargs["port_state"] = options.port_state
+    if options.env_class is not None:
+        kwargs["env_class"] = options.env_class.replace("-", "_")
+    return SceneConfig(**kwargs)
+
+
+def create_backend(options: BackendOptions) -> SimCell:
+    """Generate, build and settle the scene of `options`, and wrap it as a Cell.
+
+    The same options (seed included) give the same scene and the same cell state.
+
+    Raises:
+        BackendError: Invalid options or a scene that does not build or settle.
+    """
+    settings = SimSettings.from_extra(dict(options.extra))
+    rng = np.random.default_rng(options.seed)
+    scene_rng, noise_rng = rng.spawn(2)
+    try:
+        spec = generate_scene(scene_config(options), scene_rng)
+        t0 = time.perf_counter()
+        model, data = build(spec)
+        build_wall = time.perf_counter() - t0
+        report = settle(model, data, settings.settle_time)
+    except BtCableError as exc:
+        raise BackendError(f"sim backend: {exc}") from exc
+    cell = SimCell(spec, model, data, noise_rng, settings)
+    cell.scene_report = SceneReport(
+        seed=options.seed, scene=spec.randomization(), settle_wall_time=report.wall_time,
+        settle_kinetic_energy=report.kinetic_energy, build_wall_time=build_wall)
+    return cell
+

@@ -1,0 +1,138 @@
+"""The MuJoCo backend behind the robot abstraction: tracking, sensing, determinism, faults."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bt_cable.backends import BackendOptions
+from bt_cable.errors import BackendError
+from bt_cable.robots.interface import MotionState
+from bt_cable.sim.backend import SimCell, create_backend
+
+pytestmark = pytest.mark.sim
+
+
+def _small(seed: int = 7, cables: int | None = None, **extra: object) -> SimCell:
+    return create_backend(BackendOptions(seed=seed, scene="small", cables=cables,
+                                         extra=dict(extra)))
+
+
+def _run_until_reached(cell: SimCell, arm_name: str, limit: float) -> MotionState:
+    arm = getattr(cell, arm_name)
+    t_end = cell.clock.now() + limit
+    while cell.clock.now() < t_end:
+        cell.advance(0.02)
+        if arm.motion_state() is not MotionState.MOVING:
+            break
+    return arm.motion_state()
+
+
+@pytest.fixture(scope="module")
+def cell() -> SimCell:
+    return _small()
+
+
+def test_arm_reaches_a_cartesian_target_and_reports_it(cell: SimCell) -> None:
+    arm = cell.chopstick_arm
+    target = cell.pose_in_front_of_port(0.12)
+    arm.move_tool(target, linear_speed=0.25, angular_speed=1.5)
+    assert arm.motion_state() is MotionState.MOVING
+    assert _run_until_reached(cell, "chopstick_arm", 8.0) is MotionState.REACHED
+    dp, dr = arm.tool_pose().error_to(target)
+    assert dp < 1e-3
+    assert dr < np.deg2rad(0.5)
+
+
+def test_servo_twist_moves_along_the_tool_axis(cell: SimCell) -> None:
+    arm = cell.chopstick_arm
+    start = arm.tool_pose()
+    arm.servo_twist(np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0]))
+    for _ in range(25):  # 0.5 s at 2 cm/s
+        cell.advance(0.02)
+    arm.stop()
+    moved = start.inverse().apply(arm.tool_pose().translation)
+    assert moved[2] == pytest.approx(0.01, abs=1.5e-3)
+    assert np.hypot(moved[0], moved[1]) < 1e-3
+    assert arm.motion_state() is MotionState.IDLE
+
+
+def test_chopstick_opens_to_the_commanded_angle(cell: SimCell) -> None:
+    cell.chopstick.set_opening(0.6, speed=2.0)
+    for _ in range(40):
+        cell.advance(0.02)
+    assert cell.chopstick.target_opening() == 0.6
+    assert cell.chopstick.opening() == pytest.approx(0.6, abs=0.03)
+    cell.chopstick.set_opening(0.0, speed=2.0)
+    for _ in range(40):
+        cell.advance(0.02)
+    assert cell.chopstick.opening() == pytest.approx(0.0, abs=0.03)
+
+
+def test_wrench_reads_the_push_against_the_switch_face() -> None:
+    cell = _small(seed=3, cables=1)
+    arm = cell.gripper_arm
+    port = cell.target_port().pose_world
+    # Half a port pitch aside: the module hits the wall between two cages.
+    pitch = cell.spec.layout.port(2 * 8 + 1).pose_world.translation - \
+        cell.spec.layout.port(2 * 7 + 1).pose_world.translation
+    contact = port.translated_local([0.5 * float(np.linalg.norm(pitch)), 0.0, 0.0])
+    arm.move_tool(contact.translated_local([0.0, 0.0, -0.05]), linear_speed=0.25,
+                  angular_speed=1.5)
+    _run_until_reached(cell, "gripper_arm", 8.0)
+    assert np.linalg.norm(arm.wrench_tool()[:3]) < 0.5
+    arm.move_tool(contact.translated_local([0.0, 0.0, 0.004]), linear_speed=0.01,
+                  angular_speed=1.0)
+    _run_until_reached(cell, "gripper_arm", 8.0)
+    wrench = arm.wrench_tool()
+    assert wrench[2] < -2.0  # the face pushes the tool back along -z
+    assert arm.fault() is None
+
+
+def test_camera_sees_cables_and_gives_its_geometry(cell: SimCell) -> None:
+    frame = cell.camera.capture()
+    h, w = cell.settings.camera_height, cell.settings.camera_width
+    assert frame.rgb.shape == (h, w, 3)
+    assert frame.cable_mask.shape == (h, w)
+    assert frame.intrinsics.shape == (3, 3)
+    assert frame.timestamp == cell.clock.now()
+
+
+def test_same_seed_same_motion_new_seed_new_scene() -> None:
+    def trial(seed: int) -> np.ndarray:
+        c = _small(seed=seed)
+        c.chopstick_arm.move_tool(c.pose_in_front_of_port(0.12), linear_speed=0.3,
+                                  angular_speed=2.0)
+        for _ in range(50):
+            c.advance(0.02)
+        return np.array(c.data.qpos)
+
+    a, b, other = trial(11), trial(11), trial(12)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a[: len(other)], other[: len(a)])
+
+
+def test_diverging_physics_becomes_a_fault_not_a_crash() -> None:
+    c = _small(seed=5)
+    c.data.qvel[-1] = np.nan
+    c.advance(0.02)
+    fault = c.health()
+    assert fault is not None and fault.reason == "physics diverged"
+    t = c.clock.now()
+    c.advance(0.02)  # no further stepping once diverged
+    assert c.clock.now() == t
+
+
+def test_port_belief_noise_is_seeded_and_bounded() -> None:
+    a = _small(seed=9, port_noise=0.003).target_port().pose_world
+    b = _small(seed=9, port_noise=0.003).target_port().pose_world
+    truth = _small(seed=9).target_port().pose_world
+    assert np.array_equal(a.translation, b.translation)
+    offset = truth.inverse().apply(a.translation)
+    assert 0.0 < np.linalg.norm(offset) < 0.02
+    assert offset[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_unknown_backend_option_is_a_clear_error() -> None:
+    with pytest.raises(BackendError, match=r"unknown option.*settle_tiem"):
+        _small(settle_tiem=1.0)
