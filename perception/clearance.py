@@ -27,6 +27,14 @@ BoolImage = npt.NDArray[np.bool_]
 #: Points closer to the camera than this along its optical axis cannot be projected [m].
 MIN_DEPTH = 1e-3
 
+#: Default clearance region: a QSFP module (18.4 x 8.5 mm) plus a margin, kept inside
+#: the neighbouring ports' cables (pitch 21.5 mm across, 13 mm up and down) [m].
+DEFAULT_REGION_WIDTH = 0.030
+DEFAULT_REGION_HEIGHT = 0.015
+
+#: Default occlusion threshold o_th (paper V-B and VI-C: 1 %).
+DEFAULT_THRESHOLD = 0.01
+
 
 class ClearanceError(BtCableError):
     """The clearance region or masks cannot be evaluated (off-screen, empty, mismatched)."""

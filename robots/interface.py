@@ -15,6 +15,7 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -212,6 +213,35 @@ class PortInfo:
     occupied: bool
 
 
+@dataclass(frozen=True)
+class ClearanceMeasurement:
+    """The clearance metric of the paper (V-B) measured once.
+
+    Attributes:
+        occlusion: Fraction of the clearance region's pixels that show a cable (other
+            than the target's own cable) [0..1].
+        frame: The capture it was measured on.
+        region_mask: HxW bool, the clearance region projected into the frame.
+    """
+
+    occlusion: float
+    frame: CameraFrame
+    region_mask: npt.NDArray[np.bool_]
+
+
+class ClearanceProbe(abc.ABC):
+    """A cell that can measure clearance independently of the robots' own camera.
+
+    The sim implements it with a fixed camera on the port axis, so that trials measure
+    clearance before and after a policy the same way for every policy.
+    """
+
+    @abc.abstractmethod
+    def measure_clearance(self, *, region_width: float,
+                          region_height: float) -> ClearanceMeasurement:
+        """Measure the occlusion of the `region_width` x `region_height` [m] region now."""
+
+
 class Cell(abc.ABC):
     """A complete cell: two arms, their tools, the camera, the clock and the task."""
 
@@ -240,3 +270,7 @@ class Cell(abc.ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release resources (renderers, sockets)."""
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready facts about this cell for run records (seed, scene parameters)."""
+        return {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,7 +12,15 @@ import numpy as np
 
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
-from bt_cable.robots.interface import Cell, Fault, PortInfo
+from bt_cable.perception.clearance import clearance_region_mask, occlusion_fraction
+from bt_cable.robots.interface import (
+    CameraFrame,
+    Cell,
+    ClearanceMeasurement,
+    ClearanceProbe,
+    Fault,
+    PortInfo,
+)
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.arm import SimArm
 from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
@@ -69,7 +78,7 @@ class SceneReport:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-class SimCell(Cell):
+class SimCell(Cell, ClearanceProbe):
     """The dual-UR5e cell in MuJoCo.
 
     Physics steps at the scene's timestep; both arms' controllers run every step.
@@ -109,6 +118,9 @@ class SimCell(Cell):
         ignore = spec.target_cable_flex_id if spec.config.port_state == "occupied" else None
         self.camera = SimCamera(model, data, spec.camera, width=settings.camera_width,
                                 height=settings.camera_height, ignore_cable=ignore)
+        self._eval_camera = SimCamera(model, data, spec.eval_camera,
+                                      width=settings.camera_width,
+                                      height=settings.camera_height, ignore_cable=ignore)
         noise = rng.normal(0.0, settings.port_noise, size=2) if settings.port_noise else \
             np.zeros(2)
         self._port = PortInfo(
@@ -170,6 +182,37 @@ class SimCell(Cell):
 
     def close(self) -> None:
         self.camera.close()
+        self._eval_camera.close()
+
+    def measure_clearance(self, *, region_width: float,
+                          region_height: float) -> ClearanceMeasurement:
+        """Clearance seen by the fixed evaluation camera on the true port axis."""
+        frame: CameraFrame = self._eval_camera.capture()
+        region = clearance_region_mask(self.spec.target_pose_world, region_width,
+                                       region_height, frame.intrinsics, frame.camera_pose,
+                                       frame.cable_mask.shape)
+        fraction = occlusion_fraction(frame.cable_mask, region, frame.ignore_mask)
+        return ClearanceMeasurement(occlusion=fraction, frame=frame, region_mask=region)
+
+    def describe(self) -> dict[str, Any]:
+        report = self.scene_report
+        cfg = self.spec.config
+        data: dict[str, Any] = {
+            "backend": "sim",
+            "scene": {"preset": cfg.preset, "n_cables": cfg.n_cables,
+                      "segments": cfg.segments, "env_class": str(getattr(cfg.env_class,
+                                                                         "value",
+                                                                         cfg.env_class)),
+                      "port_state": cfg.port_state, "target_port": cfg.target_port,
+                      "timestep": cfg.timestep},
+            "physics_steps": self.physics_steps,
+            "settings": dataclasses.asdict(self.settings),
+        }
+        if report is not None:
+            data.update(seed=report.seed, randomization=report.scene,
+                        settle_wall_time=report.settle_wall_time,
+                        build_wall_time=report.build_wall_time)
+        return data
 
     def pose_in_front_of_port(self, standoff: float) -> Pose:
         """A tool pose on the port axis, `standoff` [m] before the port opening."""

@@ -8,8 +8,8 @@ params:
   rotate.angle: 90 deg
   open.angle: 40 deg
   clearance.threshold: 1 %
-  clearance.width: 4 cm
-  clearance.height: 2.5 cm
+  clearance.width: 3 cm
+  clearance.height: 1.5 cm
   transceiver.depth: 4 cm
 root:
   sequence:

@@ -2,7 +2,7 @@ bt_cable: 1
 name: p1_empty
 doc: "P1 (paper IV-C): Insert -> Open, from the pre-insert pose in front of the port"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   open.angle: 40 deg

@@ -2,7 +2,7 @@ bt_cable: 1
 name: p1_occupied
 doc: "P1 for an occupied port (paper Table I): Insert -> Open around the cable -> Comb -> Open"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   straddle.angle: 15 deg      # opens around the attached cable (about its diameter)

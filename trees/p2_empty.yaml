@@ -2,7 +2,7 @@ bt_cable: 1
 name: p2_empty
 doc: "P2 (paper IV-C): Insert -> Rotate -> Open, from the pre-insert pose"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   rotate.angle: 90 deg

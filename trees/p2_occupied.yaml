@@ -2,7 +2,7 @@ bt_cable: 1
 name: p2_occupied
 doc: "P2 for an occupied port (paper Table I): Insert -> Rotate -> Open around -> Comb -> Open"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   rotate.angle: 90 deg

@@ -2,7 +2,7 @@ bt_cable: 1
 name: p3_empty
 doc: "P3 (paper IV-C): Insert -> Comb -> Open, from the pre-insert pose"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   comb.length: 4 cm

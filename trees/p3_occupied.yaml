@@ -2,7 +2,7 @@ bt_cable: 1
 name: p3_occupied
 doc: "P3 for an occupied port (paper Table I): Insert -> Comb -> Open around -> Comb -> Open"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   comb.length: 4 cm

@@ -2,7 +2,7 @@ bt_cable: 1
 name: p4_occupied
 doc: "P4 for an occupied port (paper Table I): Insert -> Comb -> Rotate -> Open around -> Comb -> Open"
 params:
-  standoff: 14 cm
+  standoff: 6 cm
   insert.depth: 6 cm
   insert.speed: 2 cm/s
   comb.length: 4 cm

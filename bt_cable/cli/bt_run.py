@@ -20,7 +20,8 @@ from bt_cable.recording.run_folder import SNAPSHOT_MODES, RunFolder
 from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
 from bt_cable.robots.interface import Cell
-from bt_cable.runner import DEFAULT_BUDGET_S, Runner, RunRecord
+from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord
+from bt_cable.trial import TrialResult, run_trial
 
 PROG = "bt-run"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -213,16 +214,16 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
                            "not a robots.interface.Cell")
     try:
         progress = ProgressPrinter(sys.stdout)
-        runner = Runner(root, cell, tick_rate_hz=args.tick_rate, budget_s=args.budget,
-                        recorder=Recorders(folder, progress))
-        record = runner.run()
+        trial = run_trial(root, cell, folder=out, recorder=Recorders(folder, progress),
+                          tick_rate_hz=args.tick_rate, budget_s=args.budget)
+        record = trial.record
     finally:
         try:
             cell.close()
         except Exception as exc:  # a failing close must not hide the run's result
             print(f"{PROG}: warning: closing the backend: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
-    _summary(record, folder, sys.stdout, debug=args.debug)
+    _summary(record, folder, sys.stdout, debug=args.debug, trial=trial)
     return EXIT_OK if record.ok else EXIT_FAILED
 
 
@@ -238,7 +239,8 @@ def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:
     return path
 
 
-def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: bool) -> None:
+def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: bool,
+             trial: TrialResult | None = None) -> None:
     show_reason = record.reason and not record.attribution.note and record.outcome != "failure"
     lines = [f"outcome: {record.outcome}"
              + (f" ({record.reason})" if show_reason else "")
@@ -252,6 +254,11 @@ def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: boo
             lines.append(record.error.traceback.rstrip())
     for problem in record.stop_errors:
         lines.append(f"warning: {problem}")
+    if trial is not None and trial.clearance is not None:
+        c = trial.clearance
+        verdict = "cleared" if c.cleared else "not cleared"
+        lines.append(f"clearance: {c.before:.2%} -> {c.after:.2%} of the region occluded "
+                     f"({verdict}, o_th {c.settings.threshold:.0%})")
     if folder.svg_path.exists():
         lines.append(f"snapshot: {folder.svg_path}")
     lines.append(f"run folder: {folder.path}")

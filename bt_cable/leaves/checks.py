@@ -7,7 +7,13 @@ import numpy as np
 from bt_cable.errors import BtCableError
 from bt_cable.leaf import Leaf, Status
 from bt_cable.params import Dimension, Kind, Param
-from bt_cable.perception.clearance import clearance_region_mask, occlusion_fraction
+from bt_cable.perception.clearance import (
+    DEFAULT_REGION_HEIGHT,
+    DEFAULT_REGION_WIDTH,
+    DEFAULT_THRESHOLD,
+    clearance_region_mask,
+    occlusion_fraction,
+)
 from bt_cable.registry import register_leaf
 from bt_cable.robots.interface import CameraFrame
 
@@ -25,11 +31,11 @@ class IsPortClear(Leaf):
 
     PARAMS = (
         Param("threshold", "occlusion threshold o_th: clear below this fraction",
-              Kind.QUANTITY, Dimension.FRACTION, 0.01, 0.0, 1.0),
+              Kind.QUANTITY, Dimension.FRACTION, DEFAULT_THRESHOLD, 0.0, 1.0),
         Param("region_width", "clearance region width along port x [m]", Kind.QUANTITY,
-              Dimension.LENGTH, 0.04, 1e-3, 0.2),
+              Dimension.LENGTH, DEFAULT_REGION_WIDTH, 1e-3, 0.2),
         Param("region_height", "clearance region height along port y [m]", Kind.QUANTITY,
-              Dimension.LENGTH, 0.025, 1e-3, 0.2),
+              Dimension.LENGTH, DEFAULT_REGION_HEIGHT, 1e-3, 0.2),
     )
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:

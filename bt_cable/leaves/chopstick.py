@@ -53,13 +53,14 @@ def _min_angular_progress(speed: float) -> float:
 
 
 def pre_insert_pose(pose_world_port: Pose, standoff: float, lateral: float, vertical: float,
-                    roll: float = 0.0, tilt: float = 0.0) -> Pose:
-    """Tool pose aimed at the port: tool +z through the aim point, `standoff` before it.
+                    roll: float = 0.0, tilt: float = 0.0, aim_distance: float = 0.0) -> Pose:
+    """Tool pose aimed at a point on the port axis: tool +z through it, `standoff` before it.
 
-    The aim point is the port centre offset by `lateral` (port x) and `vertical` (port
-    y). With `tilt` = 0 the tool +z is the port +z; a positive tilt turns the tool axis
-    about the port y axis so that the tool comes in from the port -x side (the tool body
-    leaves the port axis free for the camera and the gripper).
+    The aim point lies `aim_distance` before the port plane on the port axis, offset by
+    `lateral` (port x) and `vertical` (port y). With `tilt` = 0 the tool +z is the port
+    +z; a positive tilt turns the tool axis about the port y axis so that the tool comes
+    in from the port -x side (the tool body leaves the port axis free for the camera and
+    the gripper).
 
     Args:
         pose_world_port: T_world_port.
@@ -68,8 +69,9 @@ def pre_insert_pose(pose_world_port: Pose, standoff: float, lateral: float, vert
         vertical: Offset along port y [m].
         roll: Tool rotation about its own +z [rad].
         tilt: Tool axis rotation about the port y axis [rad].
+        aim_distance: Distance of the aim point before the port plane [m].
     """
-    aim = pose_world_port.translated_local([lateral, vertical, 0.0])
+    aim = pose_world_port.translated_local([lateral, vertical, -aim_distance])
     return (aim.rotated_local([0.0, 1.0, 0.0], tilt)
             .translated_local([0.0, 0.0, -standoff])
             .rotated_local([0.0, 0.0, 1.0], roll))
@@ -84,17 +86,23 @@ def _signed_roll(start: Pose, current: Pose) -> float:
 class MoveToPort(ToolMotionLeaf):
     """Move the chopstick to the pre-insert pose in front of the target port.
 
-    The tool axis points at the port centre (offset by `lateral` along port x and
-    `vertical` along port y), tilted by `tilt` about port y so that the tool comes in
-    from the side and leaves the port axis to the camera and the gripper; the tool
-    origin (the prong tips) is `standoff` from the aim point along the axis. `roll`
-    turns the prongs' opening direction about the tool axis. Moves in joint space.
+    The tool axis points at an aim point on the port axis `aim_distance` before the
+    port plane (offset by `lateral` along port x and `vertical` along port y), tilted by
+    `tilt` about port y so that the tool comes in from the side and leaves the port axis
+    to the camera and the gripper; the tool origin (the prong tips) is `standoff` from
+    the aim point along the axis, so an Insert of `standoff` brings the tips to it.
+    `roll` turns the prongs' opening direction about the tool axis. Moves in joint
+    space.
     """
 
     ARM = "chopstick_arm"
     PARAMS = (
         _length("standoff", "tool tip distance from the aim point along the tool axis [m]",
-                0.14, 0.02, 0.5),
+                0.06, 0.0, 0.5),
+        # The cables cross in front of the port beyond the neighbours' connectors, which
+        # stand about 6 cm out of the face: aim there.
+        _length("aim_distance", "aim point on the port axis, before the port plane [m]",
+                0.075, 0.0, 0.3),
         _length("lateral", "offset along port x (right) [m]", 0.0, -0.1, 0.1),
         _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
         Param("roll", "tool rotation about its axis from the port frame [rad]",
@@ -111,7 +119,8 @@ class MoveToPort(ToolMotionLeaf):
     def plan(self, start: Pose) -> MotionPlan:
         p = self.params
         self._target = pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
-                                       p["lateral"], p["vertical"], p["roll"], p["tilt"])
+                                       p["lateral"], p["vertical"], p["roll"], p["tilt"],
+                                       p["aim_distance"])
         distance, _ = start.error_to(self._target)
         self._speeds = (p["speed"], p["angular_speed"])
         # Stall measure: nominal time to go [s]; it must shrink by 0.1 s per window.
@@ -133,7 +142,7 @@ class MoveToPort(ToolMotionLeaf):
         return {"distance_to_go": distance, "angle_to_go": angle}
 
     def describe_reached(self, progress: float) -> str:
-        return f"at the pre-insert pose {cm(self.params['standoff'])} before the port"
+        return f"at the pre-insert pose {cm(self.params['standoff'])} before the aim point"
 
 
 @register_leaf("Insert")

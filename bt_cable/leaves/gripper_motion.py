@@ -102,7 +102,7 @@ class ViewPort(_PoseTarget):
         _length("distance", "camera distance before the port plane [m]", 0.15, 0.03, 0.6),
         _length("lateral", "camera offset along port x [m]", 0.0, -0.1, 0.1),
         _length("vertical", "camera offset along port y (down) [m]", 0.0, -0.1, 0.1),
-        _speed(0.05),
+        _speed(0.15, hi=0.25),
         _ANGULAR_SPEED,
     )
 

@@ -21,6 +21,10 @@ from bt_cable.leaves.common import (
 from bt_cable.robots.interface import Arm, MotionState
 from bt_cable.robots.pose import Pose
 
+#: A motion stalled by contact this close to its goal has done its job [m, rad].
+GOAL_LENGTH_TOLERANCE = 0.002
+GOAL_ANGLE_TOLERANCE = float(np.radians(2.0))
+
 
 @dataclass(frozen=True)
 class MotionPlan:
@@ -135,8 +139,16 @@ class ToolMotionLeaf(Leaf):
                              **evidence, **extra)
         if arm.motion_state() is MotionState.REACHED:
             return self.succeed(self.describe_reached(progress), **evidence)
-        if self._stall.stalled(now, self.stall_measure(self._start_pose, pose)):
+        # A joint-space path is not straight in Cartesian space: its distance to go need
+        # not shrink steadily, so only the time limit (and the arm's faults) bound it.
+        if not self._plan.joint_space and \
+                self._stall.stalled(now, self.stall_measure(self._start_pose, pose)):
             arm.stop()
+            if self._plan.goal - progress <= self.goal_tolerance():
+                # Held back by contact within tolerance of the goal: the motion did its job.
+                return self.succeed(f"{self.describe_reached(progress)} (held "
+                                    f"{self.fmt(self._plan.goal - progress)} short by contact)",
+                                    **evidence)
             return self.fail(f"{self.NODE_TYPE} stalled at {of}", **evidence)
         if now >= self._deadline:
             arm.stop()
@@ -149,6 +161,10 @@ class ToolMotionLeaf(Leaf):
     def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
         """Leaf-specific measurements added to every outcome."""
         return {}
+
+    def goal_tolerance(self) -> float:
+        """How far short of the goal a stalled motion still counts as done (m or rad)."""
+        return GOAL_ANGLE_TOLERANCE if self.ANGULAR else GOAL_LENGTH_TOLERANCE
 
     def halt(self) -> None:
         # py_trees also sends INVALID to behaviours that already finished (a parent being

@@ -64,6 +64,13 @@ PARK_QPOS: tuple[float, ...] = (0.0, -2.2, 2.4, -1.77, -1.5708, 0.0)
 """Chopstick arm joints while the cables settle: tool folded back and up, clear of the
 cables and out to the arm's own side (+y) [rad]."""
 
+EVAL_CAMERA = "clearance_eval"
+"""Name of the fixed clearance-evaluation camera."""
+EVAL_CAMERA_DISTANCE = 0.18
+"""Distance of the evaluation camera before the target port plane [m]."""
+EVAL_CAMERA_FOVY_DEG = 45.0
+"""Vertical field of view of the evaluation camera [deg]."""
+
 GRIPPER_PARK_QPOS: tuple[float, ...] = (-1.035, -2.2, 2.4, -1.77, -1.5708, 0.0)
 """The gripper arm's park pose: the mirror image, its tool out to its side (-y), so that
 neither parked tool is in the other arm's way [rad]."""
@@ -222,6 +229,8 @@ class SceneSpec:
         gripper: Names of the gripper arm, or None without arms.
         camera: Wrist camera name, or None without arms.
         overview_camera: A fixed camera looking at the switch.
+        eval_camera: A fixed camera on the target port's axis, for the clearance metric
+            before and after a policy (independent of where the robots are).
     """
 
     xml: str
@@ -240,6 +249,7 @@ class SceneSpec:
     gripper: ArmNames | None
     camera: str | None
     overview_camera: str
+    eval_camera: str = "clearance_eval"
 
     @property
     def target_cable_flex_id(self) -> int | None:
@@ -322,6 +332,12 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
                    for i, r in enumerate(routes))
 
     overview_pos = np.asarray(cfg.switch_face_center) + np.array([-0.55, -0.25, 0.25])
+    target = layout.port(cfg.target_port).pose_world
+    # The evaluation camera: fixed on the target port's axis, looking into it, image x
+    # along port x and image down along port y (MuJoCo cameras look along their -z, with
+    # their y up).
+    eval_pos = target.translated_local([0.0, 0.0, -EVAL_CAMERA_DISTANCE]).translation
+    eval_axes = np.concatenate([target.rotation[:, 0], -target.rotation[:, 1]])
     world: list[str] = [
         '<light name="key" pos="0.2 0.4 1.6" dir="0.3 -0.2 -1" directional="true" '
         'diffuse="0.7 0.7 0.7" castshadow="false"/>',
@@ -333,6 +349,8 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
         'rgba="0.35 0.36 0.4 1" contype="1" conaffinity="3"/>',
         f'<camera name="overview" pos="{vec(overview_pos)}" '
         f'xyaxes="0.4 -0.92 0 0.36 0.16 0.92" fovy="45"/>',
+        f'<camera name="{EVAL_CAMERA}" pos="{vec(eval_pos)}" xyaxes="{vec(eval_axes)}" '
+        f'fovy="{num(EVAL_CAMERA_FOVY_DEG)}"/>',
         switch_xml(layout, ports),
     ]
     actuators: list[str] = []
@@ -388,7 +406,7 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
         port_width=PORT_WIDTH, port_height=PORT_HEIGHT, occupied_ports=tuple(sorted(ports)),
         cables=cables, target_cable=next((c.name for c in cables if c.is_target), None),
         bundles=tuple(bundles), chopstick=chop_names, gripper=grip_names, camera=camera,
-        overview_camera="overview")
+        overview_camera="overview", eval_camera=EVAL_CAMERA)
 
 
 def build(spec: SceneSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:

@@ -38,8 +38,8 @@ def test_empty_scene_is_clear_and_keeps_frame_and_region(viewing: FakeCell, make
     assert leaf.status == Status.SUCCESS
     assert leaf.last_frame is not None and leaf.last_frame.timestamp == viewing.clock.now()
     region = leaf.last_region_mask
-    # 4 cm x 2.5 cm at 15 cm with f = 300 px: 80 x 50 px
-    assert region.sum() == pytest.approx(80 * 50, rel=0.05)
+    # The default 3 cm x 1.5 cm at 15 cm with f = 300 px: 60 x 30 px
+    assert region.sum() == pytest.approx(60 * 30, rel=0.05)
     assert leaf.outcome.evidence["occlusion"] == 0.0
 
 

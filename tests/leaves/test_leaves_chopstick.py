@@ -23,12 +23,12 @@ def at_pre_insert(cell: FakeCell, standoff: float = 0.14) -> None:
 
 def test_move_to_port_aligns_the_tool_with_the_port(cell: FakeCell, make) -> None:
     leaf = make(MoveToPort, standoff="10 cm", lateral="1 cm", vertical="-2 cm",  # 2 cm up
-                tilt="0 deg")
+                tilt="0 deg", aim_distance="0 cm")
     assert run_leaf(leaf, cell) == Status.SUCCESS
     pose = cell.chopstick_arm.tool_pose()
     np.testing.assert_allclose(port_coords(cell), [0.01, -0.02, -0.10], atol=1e-4)
     np.testing.assert_allclose(pose.rotation[:, 2], cell.port_pose.rotation[:, 2], atol=1e-3)
-    assert leaf.outcome.reason == "at the pre-insert pose 10.0 cm before the port"
+    assert leaf.outcome.reason == "at the pre-insert pose 10.0 cm before the aim point"
 
 
 def test_move_to_port_roll_turns_the_prongs(cell: FakeCell, make) -> None:
@@ -38,13 +38,16 @@ def test_move_to_port_roll_turns_the_prongs(cell: FakeCell, make) -> None:
 
 
 def test_move_to_port_tilt_aims_at_the_port_from_the_side(cell: FakeCell, make) -> None:
-    assert run_leaf(make(MoveToPort, standoff="10 cm", tilt="30 deg"), cell) == Status.SUCCESS
+    leaf = make(MoveToPort, standoff="10 cm", tilt="30 deg", aim_distance="7 cm")
+    assert run_leaf(leaf, cell) == Status.SUCCESS
     pose = cell.chopstick_arm.tool_pose()
     port = cell.port_pose
     axis_port = port.rotation.T @ pose.rotation[:, 2]
     np.testing.assert_allclose(axis_port, [0.5, 0.0, np.sqrt(3) / 2], atol=1e-3)
-    # The tip is 10 cm from the port centre along that axis, on the port -x side.
-    np.testing.assert_allclose(port_coords(cell), -0.10 * axis_port, atol=1e-4)
+    # The tip is 10 cm from the aim point (7 cm before the port) along that axis, on the
+    # port -x side.
+    np.testing.assert_allclose(port_coords(cell), [0.0, 0.0, -0.07] - 0.10 * axis_port,
+                               atol=1e-4)
 
 
 def test_insert_moves_along_the_tool_axis_by_depth(cell: FakeCell, make) -> None:
