@@ -9,6 +9,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
@@ -233,17 +234,45 @@ def scene_config(options: BackendOptions) -> SceneConfig:
     return SceneConfig(**kwargs)
 
 
-def create_backend(options: BackendOptions) -> SimCell:
-    """Generate, build and settle the scene of `options`, and wrap it as a Cell.
+@dataclass(frozen=True)
+class SettledScene:
+    """A generated scene with its settled state, to reuse across trials (picklable).
 
-    The same options (seed included) give the same scene and the same cell state.
+    Every policy evaluated on the same seed starts from exactly this state (common
+    random numbers), and the scene is generated and settled once.
+
+    Attributes:
+        options: The options it was made from.
+        spec: The generated scene.
+        state: Full physics state after settling (`mj_getState`, mjSTATE_FULLPHYSICS).
+        settle_wall_time: Wall time spent settling [s].
+        settle_kinetic_energy: Kinetic energy before and after settling [J].
+        build_wall_time: Wall time spent compiling [s].
+    """
+
+    options: BackendOptions
+    spec: SceneSpec
+    state: npt.NDArray[np.float64]
+    settle_wall_time: float
+    settle_kinetic_energy: tuple[float, float]
+    build_wall_time: float
+
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def settle_scene(options: BackendOptions) -> SettledScene:
+    """Generate, build and settle the scene of `options` (the seed included).
 
     Raises:
-        BackendError: Invalid options or a scene that does not build or settle.
+        BackendError: Invalid options, or a scene that does not build or settle.
     """
+    return _settle(options)[0]
+
+
+def _settle(options: BackendOptions) -> tuple[SettledScene, mujoco.MjModel, mujoco.MjData]:
     settings = SimSettings.from_extra(dict(options.extra))
-    rng = np.random.default_rng(options.seed)
-    scene_rng, noise_rng = rng.spawn(2)
+    scene_rng, _ = np.random.default_rng(options.seed).spawn(2)
     try:
         spec = generate_scene(scene_config(options), scene_rng)
         t0 = time.perf_counter()
@@ -252,9 +281,57 @@ def create_backend(options: BackendOptions) -> SimCell:
         report = settle(model, data, settings.settle_time)
     except BtCableError as exc:
         raise BackendError(f"sim backend: {exc}") from exc
-    cell = SimCell(spec, model, data, noise_rng, settings)
+    state = np.empty(mujoco.mj_stateSize(model, _STATE_SPEC))
+    mujoco.mj_getState(model, data, state, _STATE_SPEC)
+    settled = SettledScene(options=options, spec=spec, state=state,
+                           settle_wall_time=report.wall_time,
+                           settle_kinetic_energy=report.kinetic_energy,
+                           build_wall_time=build_wall)
+    return settled, model, data
+
+
+def create_backend_from(settled: SettledScene,
+                        options: BackendOptions | None = None) -> SimCell:
+    """A fresh cell starting from a settled scene's state.
+
+    Args:
+        settled: From `settle_scene`.
+        options: Options for this trial (backend settings in `extra`); the settled
+            scene's own options if None. Scene options (seed, preset, cables...) always
+            come from the settled scene.
+
+    Raises:
+        BackendError: If the scene no longer compiles.
+    """
+    try:
+        model, data = build(settled.spec)
+    except BtCableError as exc:
+        raise BackendError(f"sim backend: {exc}") from exc
+    mujoco.mj_setState(model, data, settled.state, _STATE_SPEC)
+    mujoco.mj_forward(model, data)
+    return _wrap(settled, model, data, options if options is not None else settled.options)
+
+
+def _wrap(settled: SettledScene, model: mujoco.MjModel, data: mujoco.MjData,
+          options: BackendOptions) -> SimCell:
+    settings = SimSettings.from_extra(dict(options.extra))
+    _, noise_rng = np.random.default_rng(settled.options.seed).spawn(2)
+    cell = SimCell(settled.spec, model, data, noise_rng, settings)
     cell.scene_report = SceneReport(
-        seed=options.seed, scene=spec.randomization(), settle_wall_time=report.wall_time,
-        settle_kinetic_energy=report.kinetic_energy, build_wall_time=build_wall)
+        seed=settled.options.seed, scene=settled.spec.randomization(),
+        settle_wall_time=settled.settle_wall_time,
+        settle_kinetic_energy=settled.settle_kinetic_energy,
+        build_wall_time=settled.build_wall_time)
     return cell
 
+
+def create_backend(options: BackendOptions) -> SimCell:
+    """Generate, build and settle the scene of `options`, and wrap it as a Cell.
+
+    The same options (seed included) give the same scene and the same cell state.
+
+    Raises:
+        BackendError: Invalid options or a scene that does not build or settle.
+    """
+    settled, model, data = _settle(options)
+    return _wrap(settled, model, data, options)

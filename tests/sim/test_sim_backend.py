@@ -136,3 +136,21 @@ def test_port_belief_noise_is_seeded_and_bounded() -> None:
 def test_unknown_backend_option_is_a_clear_error() -> None:
     with pytest.raises(BackendError, match=r"unknown option.*settle_tiem"):
         _small(settle_tiem=1.0)
+
+
+def test_a_settled_scene_restores_the_same_start_state() -> None:
+    from bt_cable.sim.backend import create_backend_from, settle_scene
+
+    options = BackendOptions(seed=21, scene="small")
+    settled = settle_scene(options)
+    fresh = create_backend(options)
+    a, b = create_backend_from(settled), create_backend_from(settled)
+    assert np.array_equal(a.data.qpos, fresh.data.qpos)
+    assert np.array_equal(a.data.qvel, fresh.data.qvel)
+    assert a.clock.now() == fresh.clock.now()
+    for cell in (a, b):  # two trials from one settled scene evolve identically
+        cell.chopstick_arm.move_tool(cell.pose_in_front_of_port(0.12), linear_speed=0.3,
+                                     angular_speed=2.0)
+        for _ in range(20):
+            cell.advance(0.02)
+    assert np.array_equal(a.data.qpos, b.data.qpos)
