@@ -170,6 +170,7 @@ class SimArm(Arm):
         self._is_tool_geom = np.zeros(model.ngeom + 1, dtype=bool)
         self._is_tool_geom[1:] = np.isin(model.geom_bodyid, self._tool_bodies)
         self._f6 = np.zeros(6)
+        self._wrench_cache: tuple[float, Array] | None = None
         pose_world_flange = self._site_pose(model.site(names.flange_site).id)
         pose_flange_tcp = pose_world_flange.inverse() @ self._site_pose(self._tcp_site)
         pin_model = build_pinocchio_model(pose_world_base=names.base_pose_world,
@@ -282,6 +283,9 @@ class SimArm(Arm):
         cables, the other arm). Flex (cable) contacts are included.
         """
         m, d = self._model, self._data
+        now = float(d.time)
+        if self._wrench_cache is not None and self._wrench_cache[0] == now:
+            return self._wrench_cache[1].copy()
         pose = self.tool_pose()
         force = np.zeros(3)
         torque = np.zeros(3)
@@ -299,9 +303,14 @@ class SimArm(Arm):
                 if g1_tool[i]:
                     f_world = -f_world
                 force += f_world
-                torque += np.cross(d.contact.pos[i] - pose.translation, f_world)
+                r = d.contact.pos[i] - pose.translation
+                torque += (r[1] * f_world[2] - r[2] * f_world[1],
+                           r[2] * f_world[0] - r[0] * f_world[2],
+                           r[0] * f_world[1] - r[1] * f_world[0])
         rt = pose.rotation.T
-        return np.concatenate([rt @ force, rt @ torque])
+        wrench = np.concatenate([rt @ force, rt @ torque])
+        self._wrench_cache = (now, wrench)  # the state changes only when time advances
+        return wrench.copy()
 
     def stop(self) -> None:
         self._q_hold = self.joint_positions()

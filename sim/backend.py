@@ -258,7 +258,7 @@ class SettledScene:
     build_wall_time: float
 
 
-_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+SETTLED_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 def settle_scene(options: BackendOptions) -> SettledScene:
@@ -281,8 +281,8 @@ def _settle(options: BackendOptions) -> tuple[SettledScene, mujoco.MjModel, mujo
         report = settle(model, data, settings.settle_time)
     except BtCableError as exc:
         raise BackendError(f"sim backend: {exc}") from exc
-    state = np.empty(mujoco.mj_stateSize(model, _STATE_SPEC))
-    mujoco.mj_getState(model, data, state, _STATE_SPEC)
+    state = np.empty(mujoco.mj_stateSize(model, SETTLED_STATE_SPEC))
+    mujoco.mj_getState(model, data, state, SETTLED_STATE_SPEC)
     settled = SettledScene(options=options, spec=spec, state=state,
                            settle_wall_time=report.wall_time,
                            settle_kinetic_energy=report.kinetic_energy,
@@ -307,7 +307,7 @@ def create_backend_from(settled: SettledScene,
         model, data = build(settled.spec)
     except BtCableError as exc:
         raise BackendError(f"sim backend: {exc}") from exc
-    mujoco.mj_setState(model, data, settled.state, _STATE_SPEC)
+    mujoco.mj_setState(model, data, settled.state, SETTLED_STATE_SPEC)
     mujoco.mj_forward(model, data)
     return _wrap(settled, model, data, options if options is not None else settled.options)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import traceback
 from collections.abc import Sequence
@@ -123,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
         return _error(str(exc), EXIT_USAGE)
     except KeyboardInterrupt:
         return _error("interrupted", EXIT_FAILED)
+    except BrokenPipeError:  # e.g. `bt-run --list-nodes | head`: the reader left
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK
     except Exception as exc:
         if debug:
             traceback.print_exc()
@@ -144,7 +149,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         if args.list_nodes:
             from bt_cable.language.catalogue import format_catalogue
 
-            print(format_catalogue(registry))
+            sys.stdout.write(format_catalogue(registry))
         if args.schema:
             from bt_cable.language.schema import json_schema
 
