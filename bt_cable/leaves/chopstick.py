@@ -111,7 +111,7 @@ class MoveToPort(ToolMotionLeaf):
               "(keeps the port axis free for the camera) [rad]",
               Kind.QUANTITY, Dimension.ANGLE, math.radians(25.0), math.radians(-60.0),
               math.radians(60.0)),
-        _speed(0.10, hi=0.25),
+        _speed(0.20, hi=0.5),
         Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
               Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0), math.radians(90.0)),
     )
