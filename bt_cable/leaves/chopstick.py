@@ -12,7 +12,13 @@ import math
 import numpy as np
 
 from bt_cable.leaves.common import cm, deg
-from bt_cable.leaves.motion import MotionPlan, ToolMotionLeaf, axial_travel, off_axis
+from bt_cable.leaves.motion import (
+    MotionPlan,
+    PoseTargetLeaf,
+    ToolMotionLeaf,
+    axial_travel,
+    off_axis,
+)
 from bt_cable.params import Dimension, Kind, Param
 from bt_cable.registry import register_leaf
 from bt_cable.robots.pose import Pose, rotation_log
@@ -83,7 +89,7 @@ def _signed_roll(start: Pose, current: Pose) -> float:
 
 
 @register_leaf("MoveToPort")
-class MoveToPort(ToolMotionLeaf):
+class MoveToPort(PoseTargetLeaf):
     """Move the chopstick to the pre-insert pose in front of the target port.
 
     The tool axis points at an aim point on the port axis `aim_distance` before the
@@ -116,30 +122,13 @@ class MoveToPort(ToolMotionLeaf):
               Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0), math.radians(90.0)),
     )
 
-    def plan(self, start: Pose) -> MotionPlan:
+    JOINT_SPACE = True
+
+    def target_pose(self) -> Pose:
         p = self.params
-        self._target = pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
-                                       p["lateral"], p["vertical"], p["roll"], p["tilt"],
-                                       p["aim_distance"])
-        distance, _ = start.error_to(self._target)
-        self._speeds = (p["speed"], p["angular_speed"])
-        # Stall measure: nominal time to go [s]; it must shrink by 0.1 s per window.
-        return MotionPlan(self._target, distance, p["speed"], p["angular_speed"], 0.1,
-                          joint_space=True)
-
-    def progress(self, start: Pose, current: Pose) -> float:
-        return start.error_to(self._target)[0] - current.error_to(self._target)[0]
-
-    def stall_measure(self, start: Pose, current: Pose) -> float:
-        def to_go(pose: Pose) -> float:
-            distance, angle = pose.error_to(self._target)
-            return distance / self._speeds[0] + angle / self._speeds[1]
-
-        return to_go(start) - to_go(current)
-
-    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
-        distance, angle = current.error_to(self._target)
-        return {"distance_to_go": distance, "angle_to_go": angle}
+        return pre_insert_pose(self.robot.target_port().pose_world, p["standoff"],
+                               p["lateral"], p["vertical"], p["roll"], p["tilt"],
+                               p["aim_distance"])
 
     def describe_reached(self, progress: float) -> str:
         return f"at the pre-insert pose {cm(self.params['standoff'])} before the aim point"

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import ClassVar
 
 from bt_cable.errors import BtCableError
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.chopstick import HOLD_ANGULAR_SPEED, pre_insert_pose
 from bt_cable.leaves.common import cm, fault_evidence, mm, seconds
-from bt_cable.leaves.motion import MotionPlan, ToolMotionLeaf, axial_travel
+from bt_cable.leaves.motion import MotionPlan, PoseTargetLeaf, ToolMotionLeaf, axial_travel
 from bt_cable.params import Dimension, Kind, Param
 from bt_cable.registry import register_leaf
 from bt_cable.robots.pose import Pose
@@ -28,48 +27,15 @@ _ANGULAR_SPEED = Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUAN
                        math.radians(90.0))
 
 
-class _PoseTarget(ToolMotionLeaf):
-    """A move to a pose computed from the port; progress is distance covered [m]."""
-
-    ARM = "gripper_arm"
-    #: Move in joint space (free-space moves from far away) instead of a straight line.
-    JOINT_SPACE: ClassVar[bool] = False
-
-    def target_pose(self) -> Pose | None:
-        raise NotImplementedError
-
-    def plan(self, start: Pose) -> MotionPlan | None:
-        target = self.target_pose()
-        if target is None:
-            return None
-        self._target = target
-        self._speeds = (float(self.params["speed"]), float(self.params["angular_speed"]))
-        distance, _ = start.error_to(target)
-        return MotionPlan(target, distance, *self._speeds, 0.1, joint_space=self.JOINT_SPACE)
-
-    def progress(self, start: Pose, current: Pose) -> float:
-        return start.error_to(self._target)[0] - current.error_to(self._target)[0]
-
-    def stall_measure(self, start: Pose, current: Pose) -> float:
-        def to_go(pose: Pose) -> float:
-            distance, angle = pose.error_to(self._target)
-            return distance / self._speeds[0] + angle / self._speeds[1]
-
-        return to_go(start) - to_go(current)
-
-    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
-        distance, angle = current.error_to(self._target)
-        return {"distance_to_go": distance, "angle_to_go": angle}
-
-
 @register_leaf("MoveToPreInsert")
-class MoveToPreInsert(_PoseTarget):
+class MoveToPreInsert(PoseTargetLeaf):
     """Move the gripper arm's TCP (the transceiver tip) in front of the target port.
 
     The tool +z is aligned with the port +z and the TCP sits `standoff` before the
     port plane, offset by `lateral` (port x) and `vertical` (port y).
     """
 
+    ARM = "gripper_arm"
     PARAMS = (
         _length("standoff", "TCP distance before the port plane [m]", 0.03, 0.005, 0.5),
         _length("lateral", "offset along port x [m]", 0.0, -0.1, 0.1),
@@ -88,7 +54,7 @@ class MoveToPreInsert(_PoseTarget):
 
 
 @register_leaf("ViewPort")
-class ViewPort(_PoseTarget):
+class ViewPort(PoseTargetLeaf):
     """Move the gripper arm so its camera looks into the port from `distance`.
 
     The camera's optical axis (+z) is aligned with the port +z and its image axes with
@@ -96,6 +62,7 @@ class ViewPort(_PoseTarget):
     measured from one capture when the leaf starts. Moves in joint space.
     """
 
+    ARM = "gripper_arm"
     JOINT_SPACE = True
 
     PARAMS = (

@@ -174,6 +174,44 @@ class ToolMotionLeaf(Leaf):
         self._plan = None
 
 
+class PoseTargetLeaf(ToolMotionLeaf):
+    """A move to a pose computed from the port; progress is the distance covered [m].
+
+    Subclasses implement `target_pose` (may call `fail` and return None) and declare
+    `speed` and `angular_speed` parameters. Set `JOINT_SPACE` for free-space moves from
+    far away. The stall measure is the nominal time to go [s], which must shrink by
+    0.1 s per stall window.
+    """
+
+    JOINT_SPACE: ClassVar[bool] = False
+
+    def target_pose(self) -> Pose | None:
+        raise NotImplementedError
+
+    def plan(self, start: Pose) -> MotionPlan | None:
+        target = self.target_pose()
+        if target is None:
+            return None
+        self._target = target
+        self._speeds = (float(self.params["speed"]), float(self.params["angular_speed"]))
+        distance, _ = start.error_to(target)
+        return MotionPlan(target, distance, *self._speeds, 0.1, joint_space=self.JOINT_SPACE)
+
+    def progress(self, start: Pose, current: Pose) -> float:
+        return start.error_to(self._target)[0] - current.error_to(self._target)[0]
+
+    def stall_measure(self, start: Pose, current: Pose) -> float:
+        def to_go(pose: Pose) -> float:
+            distance, angle = pose.error_to(self._target)
+            return distance / self._speeds[0] + angle / self._speeds[1]
+
+        return to_go(start) - to_go(current)
+
+    def extra_evidence(self, start: Pose, current: Pose) -> dict[str, float]:
+        distance, angle = current.error_to(self._target)
+        return {"distance_to_go": distance, "angle_to_go": angle}
+
+
 def axial_travel(start: Pose, current: Pose) -> float:
     """Displacement [m] of the tool along the start pose's +z."""
     return float(np.dot(current.translation - start.translation, start.rotation[:, 2]))
