@@ -15,6 +15,10 @@ TIME_MARGIN = 2.0
 #: A motion that gains less than its minimum progress for this long has stalled [s].
 STALL_WINDOW = 1.0
 
+#: A motion stalled by contact this close to its goal has done its job [m, rad].
+GOAL_LENGTH_TOLERANCE = 0.002
+GOAL_ANGLE_TOLERANCE = math.radians(2.0)
+
 
 def time_limit(*durations: float) -> float:
     """Time allowed for an activation whose nominal durations [s] run one after another."""

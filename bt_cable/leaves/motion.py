@@ -9,6 +9,8 @@ import numpy as np
 
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.common import (
+    GOAL_ANGLE_TOLERANCE,
+    GOAL_LENGTH_TOLERANCE,
     StallMonitor,
     cm,
     deg,
@@ -20,10 +22,6 @@ from bt_cable.leaves.common import (
 )
 from bt_cable.robots.interface import Arm, MotionState
 from bt_cable.robots.pose import Pose
-
-#: A motion stalled by contact this close to its goal has done its job [m, rad].
-GOAL_LENGTH_TOLERANCE = 0.002
-GOAL_ANGLE_TOLERANCE = float(np.radians(2.0))
 
 
 @dataclass(frozen=True)

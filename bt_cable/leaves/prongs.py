@@ -6,6 +6,7 @@ import math
 
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.common import (
+    GOAL_ANGLE_TOLERANCE,
     StallMonitor,
     deg,
     duration,
@@ -84,6 +85,11 @@ class ProngLeaf(Leaf):
                                                    else -1.0)
         if self._stall.stalled(now, moved):
             self.halt()
+            if abs(opening - self._target) <= GOAL_ANGLE_TOLERANCE:
+                # Held back by the cables within tolerance of the goal: done.
+                return self.succeed(f"prongs at {deg(opening)} (held "
+                                    f"{deg(abs(self._target - opening))} short by contact)",
+                                    **evidence)
             return self.fail(f"{self.NODE_TYPE} stalled at {of}", **evidence)
         if now >= self._deadline:
             self.halt()

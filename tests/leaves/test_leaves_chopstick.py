@@ -79,6 +79,16 @@ def test_insert_refuses_to_reach_the_switch_face(cell: FakeCell, make) -> None:
     assert cell.chopstick_arm.commands == []
 
 
+def test_insert_held_within_2_mm_of_its_depth_counts_as_done(cell: FakeCell,
+                                                              make) -> None:
+    at_pre_insert(cell)
+    cell.chopstick_arm.inject_stall(after=0.0785)
+    leaf = make(Insert, depth="8 cm", face_clearance="1 cm")
+    assert run_leaf(leaf, cell) == Status.SUCCESS
+    assert leaf.outcome.reason == "inserted 7.8 cm (held 0.2 cm short by contact)"
+    assert cell.chopstick_arm.commands[-1] == "stop"
+
+
 def test_insert_stall_reports_the_depth_reached(cell: FakeCell, make) -> None:
     at_pre_insert(cell)
     cell.chopstick_arm.inject_stall(after=0.031)

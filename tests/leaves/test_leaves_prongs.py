@@ -37,6 +37,13 @@ def test_open_blocked_by_cables_stalls_with_the_angle_reached(cell: FakeCell, ma
     assert cell.chopstick.target_opening() == pytest.approx(math.radians(22.0))
 
 
+def test_open_held_just_short_by_cables_counts_as_open(cell: FakeCell, make) -> None:
+    cell.chopstick.resist_at = math.radians(38.9)
+    leaf = make(Open, angle="40 deg")
+    assert run_leaf(leaf, cell) == Status.SUCCESS
+    assert leaf.outcome.reason == "prongs at 38.9 deg (held 1.1 deg short by contact)"
+
+
 def test_open_servo_fault(cell: FakeCell, make) -> None:
     leaf = make(Open)
     leaf.tick_once()
