@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from bt_cable.errors import BackendError
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Fault, MotionState
 from bt_cable.robots.pose import Pose, rotation_about, rotation_log
@@ -161,7 +162,6 @@ class SimArm(Arm):
         self._data = data
         self._names = names
         self._qadr = np.array([model.joint(j).qposadr[0] for j in names.joints])
-        self._dadr = np.array([model.joint(j).dofadr[0] for j in names.joints])
         self._act = np.array([model.actuator(a).id for a in names.actuators])
         self._tcp_site = model.site(names.tcp_site).id
         flange_body = model.site(names.flange_site).bodyid[0]
@@ -209,7 +209,7 @@ class SimArm(Arm):
     def move_tool(self, target_world: Pose, *, linear_speed: float,
                   angular_speed: float) -> None:
         if not (linear_speed > 0.0 and angular_speed > 0.0):
-            raise ValueError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
+            raise BackendError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
                              f"{angular_speed}")
         start = self._reference_now()
         self._path = _Path.plan(start, target_world, float(self._data.time), linear_speed,
@@ -220,7 +220,7 @@ class SimArm(Arm):
     def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
                               angular_speed: float) -> None:
         if not (linear_speed > 0.0 and angular_speed > 0.0):
-            raise ValueError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
+            raise BackendError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
                              f"{angular_speed}")
         q_start = self.joint_positions()
         q_goal = self._solve_ik(q_start, target_world)
@@ -259,7 +259,7 @@ class SimArm(Arm):
     def servo_twist(self, twist_tool: Array) -> None:
         tw = np.asarray(twist_tool, dtype=float)
         if tw.shape != (6,) or not np.all(np.isfinite(tw)):
-            raise ValueError(f"{self.name}: twist must be 6 finite numbers, got {tw}")
+            raise BackendError(f"{self.name}: twist must be 6 finite numbers, got {tw}")
         if self._mode is not _Mode.TWIST:
             self._twist_ref = self._reference_now()
         self._twist_tool = tw.copy()

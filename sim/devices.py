@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from bt_cable.errors import BackendError
 from bt_cable.robots.interface import Camera, CameraFrame, ChopstickTool, Clock, Fault, Gripper
 from bt_cable.sim.render import SegmentationCamera
 from bt_cable.sim.scene.tools import GRIPPER_STROKE, MAX_OPENING, PRONG_LENGTH
@@ -35,9 +36,9 @@ class SimChopstick(ChopstickTool):
 
     def set_opening(self, angle: float, *, speed: float) -> None:
         if not 0.0 <= angle <= MAX_OPENING:
-            raise ValueError(f"opening must be in [0, {MAX_OPENING:.3f}] rad, got {angle}")
+            raise BackendError(f"opening must be in [0, {MAX_OPENING:.3f}] rad, got {angle}")
         if not speed > 0.0:
-            raise ValueError(f"opening speed must be > 0 rad/s, got {speed}")
+            raise BackendError(f"opening speed must be > 0 rad/s, got {speed}")
         self._target = float(angle)
         self._speed = float(speed)
 
