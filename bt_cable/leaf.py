@@ -4,13 +4,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import py_trees
 
 from bt_cable.errors import BackendError
 from bt_cable.params import Param, resolve_params
 from bt_cable.robots.interface import Cell
+
+if TYPE_CHECKING:
+    from bt_cable.autonomy import AutonomyPolicy, Confirmation
+    from bt_cable.operator import Operator
 
 Status = py_trees.common.Status
 
@@ -56,6 +60,10 @@ class Leaf(py_trees.behaviour.Behaviour):
         self.outcome: LeafOutcome | None = None
         self.measurements: dict[str, float] = {}
         self.started_at: float | None = None
+        # Confirmation hook (bt_cable/autonomy.py): inactive unless a policy is given.
+        self._autonomy: AutonomyPolicy | None = None
+        self._confirmer: Operator | None = None
+        self._confirmation: Confirmation | None = None
 
     # -- parameters -----------------------------------------------------------------
     @property
@@ -76,6 +84,16 @@ class Leaf(py_trees.behaviour.Behaviour):
         if robot is None:
             raise BackendError(f"{self.name}: setup() needs robot=<Cell>")
         self._robot = robot
+        if "operator" in kwargs:
+            self._confirmer = kwargs["operator"]
+        if kwargs.get("autonomy") is not None:
+            self.set_autonomy(kwargs["autonomy"])
+
+    def set_autonomy(self, policy: AutonomyPolicy | str | None) -> None:
+        """Ask the operator before acting when `policy` requires it (None: never ask)."""
+        from bt_cable.autonomy import AutonomyPolicy
+
+        self._autonomy = None if policy is None else AutonomyPolicy.parse(policy)
 
     @property
     def robot(self) -> Cell:
@@ -92,17 +110,42 @@ class Leaf(py_trees.behaviour.Behaviour):
         self.measurements = {}
         self.started_at = self.now()
         self.feedback_message = ""
+        self._confirmation = None
+        if self._autonomy is not None:
+            self._confirmation = self._autonomy.confirm(self, self._confirmer)
+            if self._confirmation is not None:
+                self.feedback_message = "waiting for operator confirmation"
+                return  # start() once confirmed
         self.start()
 
     def update(self) -> Status:
         if self.outcome is not None:
             return self.outcome.status
+        if self._confirmation is not None:
+            from bt_cable.autonomy import ConfirmState
+
+            confirmation = self._confirmation
+            state = confirmation.poll(self.elapsed())
+            if state is ConfirmState.WAITING:
+                return Status.RUNNING
+            self._confirmation = None
+            if state is not ConfirmState.GRANTED:
+                return self.fail(confirmation.reason, waited=self.elapsed())
+            self.started_at = self.now()  # the activation starts once confirmed
+            self.feedback_message = ""
+            self.start()
+            if self.outcome is not None:
+                return self.outcome.status
         return self.step()
 
     def terminate(self, new_status: Status) -> None:
         # py_trees also sends INVALID to children that finished long ago when a parent
         # resets; only an activation that is still running has anything to stop.
         if new_status == Status.INVALID and self.status == Status.RUNNING:
+            if self._confirmation is not None:  # nothing commanded yet: withdraw the question
+                self._confirmation.cancel()
+                self._confirmation = None
+                return
             self.halt()
 
     def elapsed(self) -> float:

@@ -46,11 +46,13 @@ class OperatorAnswer:
         decision: What was decided.
         operator: Who answered ("scripted", "auto", a user name).
         note: Free text from the operator.
+        timed_out: True when the channel took a default because nobody answered in time.
     """
 
     decision: Decision
     operator: str
     note: str = ""
+    timed_out: bool = False
 
 
 class PendingDecision:
@@ -95,7 +97,26 @@ class PendingDecision:
 
 
 class Operator(abc.ABC):
-    """Someone (or something) that answers escalations."""
+    """Someone (or something) that answers escalations.
+
+    Attributes:
+        channel: Which kind of channel this is ("auto-abort", "script", "terminal"),
+            written to the audit log.
+    """
+
+    channel: str = "operator"
+
+    def ask(self, question: str, options: Sequence[Decision], timeout: float, *,
+            node: str = "") -> PendingDecision:
+        """`request`, telling channels that care (the audit log) which node asks.
+
+        Args:
+            question: What to ask, one line.
+            options: The decisions the operator may choose from.
+            timeout: How long the leaf will wait [s, backend clock].
+            node: Tree path of the asking node, "" if unknown.
+        """
+        return self.request(question, options, timeout)
 
     @abc.abstractmethod
     def request(self, question: str, options: Sequence[Decision],
@@ -110,15 +131,23 @@ class Operator(abc.ABC):
 
 
 class AutoOperator(Operator):
-    """Answers every question at once with the same decision (unattended runs, tests)."""
+    """Answers every question at once with the same decision (unattended runs, tests).
+
+    When that decision is not among a question's options, it answers abort (or the
+    first option if abort is not one either).
+    """
 
     def __init__(self, decision: str | Decision = Decision.ABORT) -> None:
         self.decision = Decision.parse(decision)
+        self.channel = f"auto-{self.decision.value}"
 
     def request(self, question: str, options: Sequence[Decision],
                 timeout: float) -> PendingDecision:
         pending = PendingDecision(question, options)
-        pending.resolve(OperatorAnswer(self.decision, operator="auto"))
+        decision = self.decision
+        if decision not in pending.options:  # e.g. auto-retry asked to confirm a motion
+            decision = Decision.ABORT if Decision.ABORT in pending.options else pending.options[0]
+        pending.resolve(OperatorAnswer(decision, operator="auto"))
         return pending
 
 
@@ -141,6 +170,7 @@ class ScriptedOperator(Operator):
         self._answers = [None if a is None else Decision.parse(a) for a in answers]
         self._polls_before_answer = polls_before_answer
         self.questions: list[str] = []
+        self.channel = "script"
 
     @property
     def remaining(self) -> int:

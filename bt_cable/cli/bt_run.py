@@ -12,8 +12,16 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
+from bt_cable.autonomy import AUTONOMY_CHOICES, apply_autonomy
 from bt_cable.backends import ENV_CLASSES, PORT_STATES, BackendOptions, resolve_backend
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError, TreeFileError
+from bt_cable.operator_channels import (
+    AUDIT_FILE,
+    OPERATOR_CHOICES,
+    AuditedOperator,
+    default_operator_spec,
+    make_operator,
+)
 from bt_cable.recording.attribution import format_attribution
 from bt_cable.recording.recorder import Recorders
 from bt_cable.recording.render_text import GLYPHS, colour_enabled
@@ -75,6 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"most backend time per run [s] (default {DEFAULT_BUDGET_S:g})")
     run.add_argument("--snapshots", choices=SNAPSHOT_MODES, default="end",
                      help="rendered snapshots: at every leaf change, at the end (default), none")
+    run.add_argument("--operator", type=_operator_spec, metavar="CHANNEL",
+                     help=f"who answers operator questions: {', '.join(OPERATOR_CHOICES)} "
+                          "(default terminal when stdin is a TTY, else auto-abort)")
+    run.add_argument("--autonomy", choices=AUTONOMY_CHOICES, metavar="LEVEL",
+                     help=f"autonomy level ({', '.join(AUTONOMY_CHOICES)}): leaves needing a "
+                          "higher level ask the operator before acting (default: none ask)")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
     return parser
 
@@ -87,6 +101,14 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def _operator_spec(text: str) -> str:
+    try:
+        make_operator(text)  # validates (reads a script file); the run builds its own
+    except ConfigurationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _positive_float(text: str) -> float:
@@ -201,7 +223,7 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
         "params": dict(spec.params), "overrides": dict(overrides), "seed": args.seed,
         "backend": args.backend, "backend_options": options.to_dict(),
         "tick_rate_hz": args.tick_rate, "budget_s": args.budget, "snapshots": args.snapshots,
-        "argv": sys.argv[1:],
+        "argv": sys.argv[1:], "operator": args.operator, "autonomy": args.autonomy,
     }
     folder = RunFolder(out, snapshots=args.snapshots, metadata=metadata, title=spec.name)
     print(f"{PROG}: running {tree} on {args.backend} (seed {args.seed}) -> {out}", flush=True)
@@ -217,12 +239,16 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
     if not isinstance(cell, Cell):
         raise BackendError(f"backend {args.backend!r} returned {type(cell).__name__}, "
                            "not a robots.interface.Cell")
+    operator: AuditedOperator | None = None
     try:
+        operator = _operator(args, root, cell, out)
         progress = ProgressPrinter(sys.stdout)
         trial = run_trial(root, cell, folder=out, recorder=Recorders(folder, progress),
-                          tick_rate_hz=args.tick_rate, budget_s=args.budget)
+                          tick_rate_hz=args.tick_rate, budget_s=args.budget, operator=operator)
         record = trial.record
     finally:
+        if operator is not None:
+            operator.close()
         try:
             cell.close()
         except Exception as exc:  # a failing close must not hide the run's result
@@ -230,6 +256,20 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
                   file=sys.stderr)
     _summary(record, folder, sys.stdout, debug=args.debug, trial=trial)
     return EXIT_OK if record.ok else EXIT_FAILED
+
+
+def _operator(args: argparse.Namespace, root: Any, cell: Cell, out: Path) -> AuditedOperator:
+    """The run's operator channel, audited to the run folder; applies `--autonomy`."""
+    spec, note = (args.operator, "") if args.operator else default_operator_spec()
+    if note:
+        print(f"{PROG}: {note}", flush=True)
+    operator = AuditedOperator(make_operator(spec, clock=cell.clock), out / AUDIT_FILE,
+                               clock=cell.clock)
+    if args.autonomy:
+        asking = apply_autonomy(root, args.autonomy)
+        print(f"{PROG}: autonomy {args.autonomy}: {asking} leaf(s) ask the operator ({spec}) "
+              "before acting", flush=True)
+    return operator
 
 
 def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:

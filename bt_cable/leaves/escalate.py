@@ -58,8 +58,10 @@ class EscalateToOperator(Leaf):
     def start(self) -> None:
         self.answer = None
         self.decision = None
-        self._pending = self.operator.request(self.params["question"], ALL_DECISIONS,
-                                              self.params["timeout"])
+        meta = getattr(self, "bt_meta", None)
+        self._pending = self.operator.ask(self.params["question"], ALL_DECISIONS,
+                                          self.params["timeout"],
+                                          node=meta.path if meta is not None else self.name)
 
     def step(self) -> Status:
         assert self._pending is not None  # set by start()
