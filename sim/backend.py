@@ -28,8 +28,10 @@ from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
 from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scene, settle
 from bt_cable.sim.scene.switch import XCVR_WIDTH
 
-#: A joint speed above this [rad/s or m/s] means the physics has diverged.
-DIVERGENCE_SPEED = 1.0e3
+#: A joint speed above this [rad/s or m/s] means the physics has diverged. Light cable
+#: twist DOFs can spin at a few thousand rad/s after settling and damp out harmlessly,
+#: so the bound sits well above that (MuJoCo itself flags 1e10).
+DIVERGENCE_SPEED = 1.0e5
 
 _INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                          mujoco.mjtWarning.mjWARN_BADQACC)

@@ -123,6 +123,16 @@ def test_diverging_physics_becomes_a_fault_not_a_crash() -> None:
     assert c.clock.now() == t
 
 
+def test_a_fast_but_finite_cable_spin_is_not_a_divergence() -> None:
+    """Seen after settling default scenes: a cable twist DOF spinning at ~2700 rad/s."""
+    c = _small(seed=5)
+    cable_dof = c.model.nv - 1  # the last DOFs belong to the cables
+    c.data.qvel[cable_dof] = 3000.0
+    c.advance(0.02)
+    assert c.health() is None
+    assert np.all(np.isfinite(c.data.qvel))
+
+
 def test_port_belief_noise_is_seeded_and_bounded() -> None:
     a = _small(seed=9, port_noise=0.003).target_port().pose_world
     b = _small(seed=9, port_noise=0.003).target_port().pose_world
