@@ -24,7 +24,7 @@ from bt_cable.operator_channels import (
 )
 from bt_cable.recording.attribution import format_attribution
 from bt_cable.recording.recorder import Recorders
-from bt_cable.recording.render_text import GLYPHS, colour_enabled
+from bt_cable.recording.render_text import GLYPHS, colour_enabled, render_text
 from bt_cable.recording.run_folder import SNAPSHOT_MODES, RunFolder
 from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
@@ -287,6 +287,9 @@ def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:
 def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: bool,
              trial: TrialResult | None = None) -> None:
     show_reason = record.reason and not record.attribution.note and record.outcome != "failure"
+    if folder.final_snapshot is not None:  # the tree as it was visited, failures in red
+        stream.write(render_text(folder.final_snapshot, colour=colour_enabled(stream)))
+        stream.write("\n")
     lines = [f"outcome: {record.outcome}"
              + (f" ({record.reason})" if show_reason else "")
              + f"  [{record.duration_s:.2f} s backend time, {record.ticks} ticks, "

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 from bt_cable.errors import ConfigurationError
 from bt_cable.recording.render_svg import render_svg
 from bt_cable.recording.render_text import render_text
-from bt_cable.recording.snapshot import TickTracker
+from bt_cable.recording.snapshot import Snapshot, TickTracker
 from bt_cable.recording.tick_log import TickEvent, TickLogWriter, jsonable
 
 if TYPE_CHECKING:
@@ -98,6 +98,7 @@ class RunFolder:
         self._log: TickLogWriter | None = None
         self._saved_frames: dict[str, int] = {}
         self.problems: list[str] = []
+        self.final_snapshot: Snapshot | None = None
 
     # -- Recorder ---------------------------------------------------------------------
     def start(self, tracker: TickTracker) -> None:
@@ -137,6 +138,7 @@ class RunFolder:
         if self._tracker is not None and self.snapshots != "none":
             title = f"{self.title}: {record.outcome}" if self.title else record.outcome
             snapshot = self._tracker.snapshot(title)
+            self.final_snapshot = snapshot
             write_atomic(self.svg_path, render_svg(snapshot))
             write_atomic(self.text_path, render_text(snapshot))
         self._write_record(record)
