@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from machine import cpu_model
 
 from bt_cable.robots.ik import DiffIK
 from bt_cable.robots.pose import Pose, rotation_about
@@ -114,17 +115,6 @@ def run_pink(model: pin.Model, refs: list[Pose], solver: str) -> RunResult:
         qs.append(configuration.q.copy())
     pe, re = _errors(model, qs, refs)
     return RunResult(times * 1e6, pe, re)
-
-
-def cpu_model() -> str:
-    """CPU model name from /proc/cpuinfo (or platform.processor())."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,6 +26,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
+from machine import cpu_model
 
 from bt_cable.backends import BackendOptions
 from bt_cable.language.builder import build_tree
@@ -35,16 +36,6 @@ from bt_cable.sim.scene.cell import build
 from bt_cable.trial import run_trial
 
 TARGET_RATIO = 1.15
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def main() -> None:
@@ -83,7 +74,7 @@ def main() -> None:
         "",
         f"- command: `MUJOCO_GL=egl .venv/bin/python bench/bench_trial.py --scene {args.scene} "
         f"--seed {args.seed} --tree {args.tree} --repeats {args.repeats}`",
-        f"- machine: {platform.machine()}, {_cpu()}, {os.cpu_count()} cores; "
+        f"- machine: {platform.machine()}, {cpu_model()}, {os.cpu_count()} cores; "
         f"mujoco {mujoco.__version__}",
         f"- date: {datetime.now(UTC).strftime('%Y-%m-%d')}",
         f"- scene: preset {cfg.preset}, {cfg.n_cables} cables x {cfg.segments} segments, "

@@ -6,31 +6,22 @@ import argparse
 import sys
 import traceback
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 from bt_cable.backends import ENV_CLASSES, PORT_STATES
+from bt_cable.cli.common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgParser, UsageError
 from bt_cable.errors import BtCableError, ConfigurationError, TreeFileError
 
 PROG = "bt-eval"
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-class UsageError(ConfigurationError):
-    """Bad command-line arguments (exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise UsageError(message)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The `bt-eval` argument parser (subcommands run, report, status)."""
-    parser = _Parser(prog=PROG, description="Evaluate behaviour-tree policies over "
+    parser = ArgParser(prog=PROG, description="Evaluate behaviour-tree policies over "
                      "randomized sim scenes, resumably, and report clearance statistics.",
                      epilog="Exit status: 0 done, 1 interrupted or internal error, "
                      "2 bad input.")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
+    sub = parser.add_subparsers(dest="command", parser_class=ArgParser, required=True)
     run = sub.add_parser(
         "run", help="run a sweep (skips trials already in the store)",
         description="Run trees x port states x classes x seeds x presets. A tree whose "

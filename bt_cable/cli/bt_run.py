@@ -10,10 +10,11 @@ import traceback
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, NoReturn, TextIO
+from typing import Any, TextIO
 
 from bt_cable.autonomy import AUTONOMY_CHOICES, apply_autonomy
 from bt_cable.backends import ENV_CLASSES, PORT_STATES, BackendOptions, resolve_backend
+from bt_cable.cli.common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgParser, UsageError
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError, TreeFileError
 from bt_cable.operator_channels import (
     AUDIT_FILE,
@@ -33,23 +34,11 @@ from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord
 from bt_cable.trial import TrialResult, run_trial
 
 PROG = "bt-run"
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-class UsageError(ConfigurationError):
-    """Bad command-line arguments (exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser that raises instead of exiting, so `main` returns a status."""
-
-    def error(self, message: str) -> NoReturn:
-        raise UsageError(message)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The `bt-run` argument parser."""
-    parser = _Parser(
+    parser = ArgParser(
         prog=PROG,
         description="Check or run bt-cable behaviour-tree files (YAML) against a backend.",
         epilog="Exit status: 0 success, 1 a run did not succeed, 2 bad input.",
