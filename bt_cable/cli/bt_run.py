@@ -212,7 +212,8 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
         "params": dict(spec.params), "overrides": dict(overrides), "seed": args.seed,
         "backend": args.backend, "backend_options": options.to_dict(),
         "tick_rate_hz": args.tick_rate, "budget_s": args.budget, "snapshots": args.snapshots,
-        "argv": sys.argv[1:], "operator": args.operator, "autonomy": args.autonomy,
+        "argv": sys.argv[1:], "operator": args.operator,
+        "autonomy": args.autonomy or spec.autonomy,
     }
     folder = RunFolder(out, snapshots=args.snapshots, metadata=metadata, title=spec.name)
     print(f"{PROG}: running {tree} on {args.backend} (seed {args.seed}) -> {out}", flush=True)
@@ -230,7 +231,7 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
                            "not a robots.interface.Cell")
     operator: AuditedOperator | None = None
     try:
-        operator = _operator(args, root, cell, out)
+        operator = _operator(args, root, cell, out, spec.autonomy)
         progress = ProgressPrinter(sys.stdout)
         trial = run_trial(root, cell, folder=out, recorder=Recorders(folder, progress),
                           tick_rate_hz=args.tick_rate, budget_s=args.budget, operator=operator)
@@ -247,16 +248,19 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
     return EXIT_OK if record.ok else EXIT_FAILED
 
 
-def _operator(args: argparse.Namespace, root: Any, cell: Cell, out: Path) -> AuditedOperator:
-    """The run's operator channel, audited to the run folder; applies `--autonomy`."""
+def _operator(args: argparse.Namespace, root: Any, cell: Cell, out: Path,
+              tree_autonomy: str | None = None) -> AuditedOperator:
+    """The run's operator channel, audited to the run folder; applies the autonomy level
+    (`--autonomy`, else the tree file's `autonomy:`)."""
     spec, note = (args.operator, "") if args.operator else default_operator_spec()
     if note:
         print(f"{PROG}: {note}", flush=True)
     operator = AuditedOperator(make_operator(spec, clock=cell.clock), out / AUDIT_FILE,
                                clock=cell.clock)
-    if args.autonomy:
-        asking = apply_autonomy(root, args.autonomy)
-        print(f"{PROG}: autonomy {args.autonomy}: {asking} leaf(s) ask the operator ({spec}) "
+    level = args.autonomy or tree_autonomy  # the command line overrides the tree file
+    if level:
+        asking = apply_autonomy(root, level)
+        print(f"{PROG}: autonomy {level}: {asking} leaf(s) ask the operator ({spec}) "
               "before acting", flush=True)
     return operator
 

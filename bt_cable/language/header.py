@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bt_cable.autonomy import AUTONOMY_CHOICES
 from bt_cable.errors import Diagnostic, Location
 from bt_cable.language.references import (
     PARAM_NAME,
@@ -17,7 +18,10 @@ from bt_cable.language.references import (
 from bt_cable.language.yaml_source import YMapping, YNode, YScalar, describe, parse_yaml
 
 FORMAT_VERSION = 1
-TOP_LEVEL_KEYS = ("bt_cable", "name", "doc", "params", "root")
+TOP_LEVEL_KEYS = ("bt_cable", "name", "doc", "autonomy", "params", "root")
+
+#: Autonomy levels a tree may declare, lowest first.
+AUTONOMY_LEVELS = AUTONOMY_CHOICES
 
 
 @dataclass
@@ -29,6 +33,7 @@ class FileHeader:
         path: The resolved file path (the identity used for include cycles).
         name: `name:`, or the file stem.
         doc: `doc:`, or "".
+        autonomy: `autonomy:` (off, low, high, full), or None when not given.
         params: The file's own parameters (defaults, when it is included).
         anchor: Where to report file-level problems (the top-level mapping).
         params_loc: Where `params:` is written, if it is.
@@ -39,6 +44,7 @@ class FileHeader:
     path: Path
     name: str
     doc: str = ""
+    autonomy: str | None = None
     params: Scope = field(default_factory=dict)
     anchor: Location | None = None
     params_loc: Location | None = None
@@ -91,6 +97,14 @@ def read_header(
             diagnostics.append(Diagnostic(
                 value.loc, f"'{key}' must be a non-empty string, got {describe(value)}"
             ))
+    autonomy = top.get("autonomy")
+    if autonomy is not None:
+        if isinstance(autonomy, YScalar) and autonomy.value in AUTONOMY_LEVELS:
+            header.autonomy = str(autonomy.value)
+        else:
+            diagnostics.append(Diagnostic(
+                autonomy.loc, f"'autonomy' must be one of {', '.join(AUTONOMY_LEVELS)}, got "
+                f"{describe(autonomy)}"))
     params = top.get("params")
     if params is not None and not (isinstance(params, YScalar) and params.value is None):
         header.params_loc = top.key("params").loc  # type: ignore[union-attr]

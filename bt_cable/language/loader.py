@@ -94,6 +94,7 @@ def _load(
         params={name: value.value for name, value in scope.items()},
         root=root,
         registry=registry,
+        autonomy=header.autonomy,
     )
     return spec, diagnostics
 

@@ -6,7 +6,7 @@ from typing import Any
 
 from bt_cable.language.control_types import ControlNodeType, SlotKind
 from bt_cable.language.describe_params import details, kind_text
-from bt_cable.language.header import FORMAT_VERSION
+from bt_cable.language.header import AUTONOMY_LEVELS, FORMAT_VERSION
 from bt_cable.params import Kind, Param
 from bt_cable.registry import Category, NodeType, Registry
 
@@ -166,6 +166,10 @@ def json_schema(registry: Registry) -> dict[str, Any]:
             "name": {"type": "string", "minLength": 1,
                      "description": "Tree name (default: the file stem)."},
             "doc": {"type": "string", "description": "One-line description."},
+            "autonomy": {"enum": list(AUTONOMY_LEVELS),
+                         "description": "Autonomy level: leaves that need a higher one ask "
+                                        "the operator before acting (bt-run --autonomy "
+                                        "overrides)."},
             "params": {
                 "type": "object",
                 "description": "Tree parameters; nodes use them as \"${name}\".",

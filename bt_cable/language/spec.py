@@ -51,6 +51,7 @@ class TreeSpec:
         params: The top-level tree parameters after `--set` overrides (raw YAML values).
         root: The root node.
         registry: The registry the tree was validated against (build_tree uses it).
+        autonomy: The autonomy level the file declares (`autonomy:`), or None.
     """
 
     name: str
@@ -59,3 +60,4 @@ class TreeSpec:
     params: dict[str, Any]
     root: NodeSpec
     registry: Registry = field(repr=False, compare=False, default_factory=Registry)
+    autonomy: str | None = None

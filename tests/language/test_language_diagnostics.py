@@ -47,7 +47,8 @@ CASES: list[tuple[str, str, list[str]]] = [
      ["1:1: missing 'root' (the tree's root node)",
       "2:1: unknown top-level key 'rot'; did you mean 'root'?"]),
     ("unknown_top_key_no_hint", "bt_cable: 1\nroot: Fail\nauthor: me\n",
-     ["3:1: unknown top-level key 'author' (expected: bt_cable, name, doc, params, root)"]),
+     ["3:1: unknown top-level key 'author' "
+      "(expected: bt_cable, name, doc, autonomy, params, root)"]),
     ("missing_root", "bt_cable: 1\nname: t\n", ["1:1: missing 'root' (the tree's root node)"]),
     ("empty_file", "",
      ["1:1: empty tree file; expected a mapping with 'bt_cable: 1' and 'root'"]),

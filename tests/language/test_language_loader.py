@@ -8,7 +8,7 @@ from pathlib import Path
 
 import py_trees
 import pytest
-from conftest import TestComb, TestNeedsLength
+from language_doubles import TestComb, TestNeedsLength
 
 from bt_cable.errors import ConfigurationError, TreeFileError
 from bt_cable.language import build_tree, check_tree, load_tree, meta_of, parse_set_option
@@ -243,3 +243,15 @@ def test_default_registry_is_used_when_none_is_given(write: Callable[..., Path])
     assert [str(d) for d in check_tree(path)] == [
         f"{path}:3:42: unknown node type 'Nope' (see bt-run --list-nodes)"
     ]
+
+
+def test_a_tree_may_declare_its_autonomy_level(tmp_path: Path) -> None:
+    from bt_cable.language.loader import check_tree, load_tree
+
+    good = tmp_path / "good.yaml"
+    good.write_text("bt_cable: 1\nautonomy: low\nroot: {sequence: {children: [Close]}}\n")
+    assert load_tree(good).autonomy == "low"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bt_cable: 1\nautonomy: sometimes\nroot: {sequence: {children: [Close]}}\n")
+    assert [str(d) for d in check_tree(bad)] == [
+        f"{bad}:2:11: 'autonomy' must be one of off, low, high, full, got 'sometimes'"]

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import py_trees
 import pytest
-from conftest import TestFlag, TestNeedsLength, TestRunFor
+from language_doubles import TestFlag, TestNeedsLength, TestRunFor
 
 from bt_cable.errors import BackendError, ParameterError
 from bt_cable.language import build_tree, load_tree

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import ur_analytic_ik
-from conftest import TCP_OFFSET, random_q
+from robot_fixtures import TCP_OFFSET, random_q
 
 from bt_cable.errors import ConfigurationError
 from bt_cable.robots.pose import Pose, rotation_about

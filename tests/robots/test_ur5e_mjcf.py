@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from conftest import Q_HOME
+from robot_fixtures import Q_HOME
 
 from bt_cable.errors import ConfigurationError
 from bt_cable.robots.ik import DiffIK
