@@ -34,6 +34,8 @@ import py_trees
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "support"))
 
+from machine import cpu_model  # noqa: E402
+
 from bt_cable.leaf import Leaf, Status  # noqa: E402
 from bt_cable.recording.run_folder import RunFolder  # noqa: E402
 from bt_cable.robots.interface import Cell, Clock, Fault, PortInfo  # noqa: E402
@@ -187,16 +189,6 @@ def load_full_task(path: Path) -> tuple[Callable[[], Any], Callable[[], Cell], s
     return (lambda: build_tree(spec)), FakeCell, f"{path.relative_to(REPO)} on FakeCell"
 
 
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def measure(make_tree: Callable[[], Any], make_cell: Callable[[], Cell], label: str,
             ticks: int, repeats: int) -> list[str]:
     """Markdown section for one tree: the three modes, interleaved over the repeats."""
@@ -256,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"- command: `{command.strip()}`",
         f"- date: {datetime.now(UTC).isoformat(timespec='seconds')}",
-        f"- machine: {platform.platform()}, {cpu_name()}, Python {platform.python_version()}",
+        f"- machine: {platform.platform()}, {cpu_model()}, Python {platform.python_version()}",
         "- a tick's cost: end of one `cell.advance` to the start of the next (health check,",
         "  clock, tree tick, status tracking, recording); the backend's `advance` is not",
         "  counted. Bare: the same health check and clock read around",

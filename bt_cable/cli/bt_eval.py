@@ -4,13 +4,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 from pathlib import Path
 from typing import Any
 
 from bt_cable.backends import ENV_CLASSES, PORT_STATES
-from bt_cable.cli.common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgParser, UsageError
-from bt_cable.errors import BtCableError, ConfigurationError, TreeFileError
+from bt_cable.cli.common import (
+    EXIT_OK,
+    EXIT_USAGE,
+    ArgParser,
+    UsageError,
+    error,
+    run_guarded,
+)
+from bt_cable.errors import ConfigurationError
 
 PROG = "bt-eval"
 
@@ -96,36 +102,21 @@ def main(argv: list[str] | None = None) -> int:
         return _error(str(exc), EXIT_USAGE)
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    try:
-        if args.command == "run":
-            return _run(args)
-        if args.command == "report":
-            return _report(args)
-        return _status(args)
-    except TreeFileError as exc:
-        if debug:
-            traceback.print_exc()
-        for diagnostic in exc.diagnostics:
-            print(f"{PROG}: error: {diagnostic}", file=sys.stderr)
-        return EXIT_USAGE
-    except BtCableError as exc:
-        if debug:
-            traceback.print_exc()
-        return _error(str(exc), EXIT_USAGE)
-    except KeyboardInterrupt:
-        return _error("interrupted (finished trials are in the store; run again to resume)",
-                      EXIT_FAILED)
-    except Exception as exc:
-        if debug:
-            traceback.print_exc()
-        return _error(f"internal error: {type(exc).__name__}: {exc}"
-                      + ("" if debug else " (rerun with --debug for the traceback)"),
-                      EXIT_FAILED)
+    return run_guarded(
+        PROG, lambda: _command(args), debug=debug,
+        interrupted="interrupted (finished trials are in the store; run again to resume)")
+
+
+def _command(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return _run(args)
+    if args.command == "report":
+        return _report(args)
+    return _status(args)
 
 
 def _error(message: str, status: int) -> int:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return status
+    return error(PROG, message, status)
 
 
 def sweep_mapping(args: argparse.Namespace) -> tuple[dict[str, Any], Path | None]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import traceback
 from collections.abc import Sequence
@@ -14,8 +13,16 @@ from typing import Any, TextIO
 
 from bt_cable.autonomy import AUTONOMY_CHOICES, apply_autonomy
 from bt_cable.backends import ENV_CLASSES, PORT_STATES, BackendOptions, resolve_backend
-from bt_cable.cli.common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgParser, UsageError
-from bt_cable.errors import BackendError, BtCableError, ConfigurationError, TreeFileError
+from bt_cable.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    EXIT_USAGE,
+    ArgParser,
+    UsageError,
+    error,
+    run_guarded,
+)
+from bt_cable.errors import BackendError, BtCableError, ConfigurationError
 from bt_cable.operator_channels import (
     AUDIT_FILE,
     OPERATOR_CHOICES,
@@ -121,35 +128,11 @@ def main(argv: list[str] | None = None) -> int:
         return _error(str(exc), EXIT_USAGE)
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    try:
-        return _dispatch(args)
-    except TreeFileError as exc:
-        if debug:
-            traceback.print_exc()
-        for diagnostic in exc.diagnostics:
-            print(f"{PROG}: error: {diagnostic}", file=sys.stderr)
-        return EXIT_USAGE
-    except BtCableError as exc:
-        if debug:
-            traceback.print_exc()
-        return _error(str(exc), EXIT_USAGE)
-    except KeyboardInterrupt:
-        return _error("interrupted", EXIT_FAILED)
-    except BrokenPipeError:  # e.g. `bt-run --list-nodes | head`: the reader left
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return EXIT_OK
-    except Exception as exc:
-        if debug:
-            traceback.print_exc()
-            return _error(f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILED)
-        return _error(f"internal error: {type(exc).__name__}: {exc} "
-                      "(rerun with --debug for the traceback)", EXIT_FAILED)
+    return run_guarded(PROG, lambda: _dispatch(args), debug=debug)
 
 
 def _error(message: str, status: int) -> int:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return status
+    return error(PROG, message, status)
 
 
 def _dispatch(args: argparse.Namespace) -> int:
