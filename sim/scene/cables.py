@@ -179,14 +179,20 @@ def _resample(curve: Array, n_segments: int) -> Array:
     return np.stack([np.interp(targets, s, curve[:, k]) for k in range(3)], axis=1)
 
 
+HARNESS_LAYERS = 8
+"""Cables run sideways in a harness at most this many cables deep: the cable ranked k-th
+from the bundle side stands off by layer k mod 8 and runs one cable gap lower per full
+harness row (k div 8), instead of every cable in its own layer further out."""
+
 _RUN_FRACTION = 0.5
 """Fraction of the sideways distance a cable runs level before its slack bows it."""
 
 
 def _route_curve(start: Array, out_dir: Array, stand_off: float, tie: Array,
-                 through_dir: Array, sag: float, bulge: float) -> Array:
+                 through_dir: Array, sag: float, bulge: float, tier: float = 0.0) -> Array:
     """The route; the slack displaces the middle way-point by `sag` [m], tilted `bulge`
-    [rad] from straight down towards the robots (out of the switch)."""
+    [rad] from straight down towards the robots (out of the switch); the sideways run is
+    lowered by `tier` [m] (its row in the harness)."""
     lead = 0.03
     w1 = start + stand_off * out_dir
     t_in = tie - lead * through_dir
@@ -194,7 +200,7 @@ def _route_curve(start: Array, out_dir: Array, stand_off: float, tie: Array,
     # ports between it and the bundle, then the slack bows it down (and out) to the tie.
     up = np.array([0.0, 0.0, 1.0])
     across = w1 + _RUN_FRACTION * (np.dot(t_in - w1, through_dir) * through_dir
-                                   + np.dot(t_in - w1, up) * up)
+                                   + np.dot(t_in - w1, up) * up) - tier * up
     drop = np.cos(bulge) * np.array([0.0, 0.0, -1.0]) + np.sin(bulge) * out_dir
     mid = 0.5 * (across + t_in) + sag * drop
     pts = np.stack([start - 0.02 * out_dir, start, w1, across, mid, t_in, tie,
@@ -204,8 +210,12 @@ def _route_curve(start: Array, out_dir: Array, stand_off: float, tie: Array,
 
 def route_cable(name: str, port: Port, bundle_index: int, tie: Array, through_dir: Array,
                 stand_off: float, slack: float, n_segments: int,
-                rgba: tuple[float, float, float, float], bulge: float = 0.0) -> CableRoute:
+                rgba: tuple[float, float, float, float], bulge: float = 0.0,
+                tier: float = 0.0) -> CableRoute:
     """Route one cable from the boot of `port` to `tie` with `slack` extra length.
+
+    Its sideways run in front of the ports is lowered by `tier` [m] (its row in the
+    harness of cables that stand off equally far).
 
     The slack bows the middle of the route down and, by `bulge` [rad], out towards the
     robots; its depth is found by bisection so that the rod (the spline
@@ -214,14 +224,14 @@ def route_cable(name: str, port: Port, bundle_index: int, tie: Array, through_di
     start, out_dir = port.cable_start_world, port.out_dir_world
 
     def rod(sag: float) -> Array:
-        curve = _route_curve(start, out_dir, stand_off, tie, through_dir, sag, bulge)
+        curve = _route_curve(start, out_dir, stand_off, tie, through_dir, sag, bulge, tier)
         return _resample(curve, n_segments)
 
     def rod_length(sag: float) -> float:
         return float(np.sum(np.linalg.norm(np.diff(rod(sag), axis=0), axis=1)))
 
     taut = float(_arc_length(_route_curve(start, out_dir, stand_off, tie, through_dir,
-                                          0.0, bulge))[-1])
+                                          0.0, bulge, tier))[-1])
     target = taut + slack
     lo, hi = 0.0, 0.6
     for _ in range(40):
@@ -318,6 +328,7 @@ def route_cables(layout: SwitchLayout, ports: Sequence[int], env_class: EnvClass
     colours = [_COLOURS[int(k)] for k in rng.integers(0, len(_COLOURS), size=n)]
     bulges = rng.uniform(rg.bulge[0], rg.bulge[1], size=n)
     stand_off = np.zeros(n)
+    tier = np.zeros(n)
     tie = np.zeros((n, 3))
     slack = np.zeros(n)
     chaotic = env_class is EnvClass.CHAOTIC
@@ -339,7 +350,9 @@ def route_cables(layout: SwitchLayout, ports: Sequence[int], env_class: EnvClass
             slot_order = rng.permutation(len(members))
         base = 0.012 + 0.004 * b
         for rank, i in enumerate(order):
-            stand_off[i] = base + rank * gap
+            layer, row = rank % HARNESS_LAYERS, rank // HARNESS_LAYERS
+            stand_off[i] = base + layer * gap
+            tier[i] = row * gap
             u, v = slots[slot_order[rank]]
             tie[i] = bundle.center_world + np.array([u, 0.0, v])
             s = bundle.slack * float(rng.uniform(0.85, 1.15)) if not chaotic else \
@@ -351,7 +364,7 @@ def route_cables(layout: SwitchLayout, ports: Sequence[int], env_class: EnvClass
     for i, port in enumerate(port_objs):
         routes.append(route_cable(f"cable{i:02d}", port, bundle_of[i], tie[i], through,
                                   float(stand_off[i]), float(slack[i]), n_segments,
-                                  colours[i], float(bulges[i])))
+                                  colours[i], float(bulges[i]), float(tier[i])))
     return routes, bundles
 
 

@@ -14,6 +14,7 @@ from bt_cable.sim.scene import (
     generate_scene,
     settle,
 )
+from bt_cable.sim.scene.cables import HARNESS_LAYERS
 from bt_cable.sim.scene.cell import cable_ports, kinetic_energy
 
 pytestmark = pytest.mark.sim
@@ -118,6 +119,23 @@ def test_randomization_values_are_in_the_paper_ranges() -> None:
             assert 0.03 <= b["slack"] <= 0.10
         for c in r["cables"]:
             assert 0.03 - 1e-6 <= c["slack"] <= 0.10 + 1e-6
+
+
+def test_default_cables_run_in_a_harness_in_front_of_the_target() -> None:
+    # 31 cables stand off in at most HARNESS_LAYERS depth layers (not one layer each, which
+    # put the far cables 13 cm out and left the port clear), and the cables from ports on
+    # the far side of the target run across its front, close to the face.
+    spec = generate_scene(SceneConfig(preset="default"), np.random.default_rng(0))
+    stand_offs = sorted({round(c.route.stand_off, 6) for c in spec.cables})
+    assert len(stand_offs) <= HARNESS_LAYERS
+    T_port_world = spec.target_pose_world.inverse()
+    crossing = 0
+    for cable in spec.cables:
+        p = np.array([T_port_world.apply(x) for x in cable.route.points_world])
+        in_front = (p[:, 2] < 0.0) & (p[:, 2] > -0.12)
+        if np.any(in_front & (np.abs(p[:, 0]) < 0.015) & (np.abs(p[:, 1]) < 0.03)):
+            crossing += 1
+    assert crossing >= 5
 
 
 def test_cable_ports_surround_the_target() -> None:

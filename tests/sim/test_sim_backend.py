@@ -164,3 +164,18 @@ def test_a_settled_scene_restores_the_same_start_state() -> None:
         for _ in range(20):
             cell.advance(0.02)
     assert np.array_equal(a.data.qpos, b.data.qpos)
+
+
+@pytest.mark.slow
+def test_default_scenes_start_with_the_port_occluded() -> None:
+    # The point of the default preset: settled cables cover the target port before any
+    # policy acts (the paper's dense clutter), measured as the trials measure it.
+    occlusion = []
+    for seed in (0, 1):
+        cell = create_backend(BackendOptions(seed=seed, scene="default"))
+        try:
+            occlusion.append(cell.measure_clearance(region_width=0.03,
+                                                    region_height=0.015).occlusion)
+        finally:
+            cell.close()
+    assert min(occlusion) > 0.05
