@@ -26,7 +26,7 @@ from bt_cable.robots.pose import Pose
 from bt_cable.sim.arm import SimArm
 from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
 from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scene, settle
-from bt_cable.sim.scene.switch import XCVR_WIDTH
+from bt_cable.sim.scene.switch import XCVR_HEIGHT
 
 #: A joint speed above this [rad/s or m/s] means the physics has diverged. Light cable
 #: twist DOFs can spin at a few thousand rad/s after settling and damp out harmlessly,
@@ -44,14 +44,21 @@ class SimSettings:
     Attributes:
         settle_time: Simulated time the cables settle with the tools parked [s].
         port_noise: Standard deviation of the error of the believed port position, per
-            axis in the port plane [m] (0: the port pose is known exactly).
+            axis in the port plane [m] (0: the port pose is known exactly). The default,
+            2 mm, is a calibrated cell's error: larger than the cage's lead-in, so the
+            insertion has to search for the opening.
+        cable_contact: False clears the cables out of the gripper arm's way, as a person
+            holding them aside would (paper VI-D, "Neighbours, Cables Clear"): no geom of
+            the gripper arm or its tool touches a cable; everything else collides as
+            before.
         camera_width: Wrist camera image width [px].
         camera_height: Wrist camera image height [px].
         ik_solver: QP solver of the arms' differential IK.
     """
 
     settle_time: float = 1.5
-    port_noise: float = 0.0
+    port_noise: float = 0.002
+    cable_contact: bool = True
     camera_width: int = 320
     camera_height: int = 240
     ik_solver: str = "daqp"
@@ -117,7 +124,7 @@ class SimCell(Cell, ClearanceProbe):
         self.chopstick = SimChopstick(model, data, spec.chopstick.tool_actuator,
                                       spec.chopstick.tool_joints[0])
         self.gripper = SimGripper(model, data, spec.gripper.tool_actuator,
-                                  spec.gripper.tool_joints, object_width=XCVR_WIDTH)
+                                  spec.gripper.tool_joints, object_width=XCVR_HEIGHT)
         ignore = spec.target_cable_flex_id if spec.config.port_state == "occupied" else None
         self.camera = SimCamera(model, data, spec.camera, width=settings.camera_width,
                                 height=settings.camera_height, ignore_cable=ignore)
@@ -130,6 +137,8 @@ class SimCell(Cell, ClearanceProbe):
             pose_world=spec.target_pose_world.translated_local([noise[0], noise[1], 0.0]),
             width=spec.port_width, height=spec.port_height,
             occupied=spec.config.port_state == "occupied")
+        if not settings.cable_contact:
+            _clear_cables_for(model, spec.gripper.base_body)
         self._fault: Fault | None = None
         self._warnings_at_start = self._instability_warnings()
         self._dt = float(model.opt.timestep)
@@ -207,7 +216,7 @@ class SimCell(Cell, ClearanceProbe):
                                                                          "value",
                                                                          cfg.env_class)),
                       "port_state": cfg.port_state, "target_port": cfg.target_port,
-                      "timestep": cfg.timestep},
+                      "timestep": cfg.timestep, "solver": cfg.solver},
             "physics_steps": self.physics_steps,
             "settings": dataclasses.asdict(self.settings),
         }
@@ -220,6 +229,23 @@ class SimCell(Cell, ClearanceProbe):
     def pose_in_front_of_port(self, standoff: float) -> Pose:
         """A tool pose on the port axis, `standoff` [m] before the port opening."""
         return self.spec.target_pose_world.translated_local([0.0, 0.0, -standoff])
+
+
+#: Contact bits of the gripper arm's geoms when the cables are cleared: a type (4) that
+#: cables (conaffinity 3) ignore and an affinity (1) that scenery and the other arm meet.
+_NO_CABLE_CONTYPE, _NO_CABLE_CONAFFINITY = 4, 5
+
+
+def _clear_cables_for(model: mujoco.MjModel, base_body: str) -> None:
+    """Make every geom of the subtree under `base_body` pass through the cables."""
+    root = model.body(base_body).id
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        while b > 0 and b != root:
+            b = int(model.body_parentid[b])
+        if b == root and model.geom_contype[g] | model.geom_conaffinity[g]:
+            model.geom_contype[g] = _NO_CABLE_CONTYPE
+            model.geom_conaffinity[g] = _NO_CABLE_CONAFFINITY
 
 
 def scene_config(options: BackendOptions) -> SceneConfig:

@@ -49,11 +49,16 @@ CHOPSTICK_PREFIX = "chop_"
 GRIPPER_PREFIX = "grip_"
 """Name prefix of the gripper arm, its gripper and camera."""
 
-PRESETS: dict[str, dict[str, int]] = {
-    "small": {"n_cables": 8, "segments": 15},
-    "default": {"n_cables": 31, "segments": 25},
+PRESETS: dict[str, dict[str, Any]] = {
+    "small": {"n_cables": 8, "segments": 15, "solver": "newton"},
+    "default": {"n_cables": 31, "segments": 25, "solver": "cg"},
 }
-"""Cable count and rod edges per cable of each preset."""
+"""Cable count, rod edges per cable and constraint solver of each preset. At nv ~2800 the
+Newton solver's factorization dominates the step and CG is about twice as fast for the same
+trial outcomes (bench/bench_physics.py, docs/benchmarks.md); the small scene keeps Newton."""
+
+SOLVERS: dict[str, str] = {"newton": "Newton", "cg": "CG"}
+"""Constraint solver names accepted in SceneConfig, and their MJCF spelling."""
 
 PORT_STATES = ("empty", "occupied")
 """Target port states (paper IV-C)."""
@@ -85,6 +90,7 @@ class SceneConfig:
         n_cables: Number of cables, including the target's own when occupied; None takes
             the preset's. At most 31 with an empty target port, 32 with an occupied one.
         segments: Rod edges per cable (>= 3); None takes the preset's.
+        solver: MuJoCo constraint solver, "newton" or "cg"; None takes the preset's.
         env_class: "structured", "semi_chaotic" or "chaotic" (paper VI-B).
         port_state: "empty" or "occupied" target port.
         target_port: Switch port number of the target, 1..32 (15: top row, middle).
@@ -102,6 +108,7 @@ class SceneConfig:
     preset: str = "default"
     n_cables: int | None = None
     segments: int | None = None
+    solver: str | None = None
     env_class: EnvClass | str = EnvClass.SEMI_CHAOTIC
     port_state: str = "empty"
     target_port: int = 15
@@ -135,6 +142,10 @@ class SceneConfig:
             raise SceneConfigError(
                 f"n_cables must be an integer in 1..{max_cables} for a {self.port_state} "
                 f"target port, got {n_cables!r}")
+        solver = PRESETS[self.preset]["solver"] if self.solver is None else self.solver
+        if solver not in SOLVERS:
+            raise SceneConfigError(
+                f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
         if not isinstance(segments, int) or not 3 <= segments <= 200:
             raise SceneConfigError(f"segments must be an integer in 3..200, got {segments!r}")
         if not isinstance(self.timestep, int | float) or not 1e-4 <= self.timestep <= 0.01:
@@ -153,7 +164,8 @@ class SceneConfig:
             if not 0.0 <= lo <= hi:
                 raise SceneConfigError(
                     f"ranges.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
-        return replace(self, n_cables=n_cables, segments=segments, env_class=env)
+        return replace(self, n_cables=n_cables, segments=segments, solver=solver,
+                       env_class=env)
 
 
 @dataclass(frozen=True)
@@ -386,7 +398,8 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
 
     xml = (
         f'<mujoco model="bt_cable_cell">\n{COMPILER}\n'
-        f'<option timestep="{num(cfg.timestep)}" integrator="discrete" solver="Newton" '
+        f'<option timestep="{num(cfg.timestep)}" integrator="discrete" '
+        f'solver="{SOLVERS[str(cfg.solver)]}" '
         f'tolerance="1e-6" gravity="0 0 -9.81"/>\n'
         '<visual>\n<global offwidth="1280" offheight="960"/>\n'
         '<quality shadowsize="0" offsamples="0"/>\n<headlight ambient="0.35 0.35 0.35" '

@@ -138,6 +138,16 @@ def test_default_cables_run_in_a_harness_in_front_of_the_target() -> None:
     assert crossing >= 5
 
 
+def test_presets_pick_their_constraint_solver_and_a_config_overrides_it() -> None:
+    rng = np.random.default_rng
+    assert build(generate_scene(SceneConfig(preset="default"), rng(0)))[0].opt.solver == \
+        mujoco.mjtSolver.mjSOL_CG
+    assert build(generate_scene(SceneConfig(preset="small"), rng(0)))[0].opt.solver == \
+        mujoco.mjtSolver.mjSOL_NEWTON
+    assert build(generate_scene(SceneConfig(preset="small", solver="cg"), rng(0)))[0] \
+        .opt.solver == mujoco.mjtSolver.mjSOL_CG
+
+
 def test_cable_ports_surround_the_target() -> None:
     # Directly below first, then left/right neighbours, then the diagonals.
     assert cable_ports(15, 8, occupied_target=False) == [16, 13, 17, 14, 18, 11, 19, 12]
@@ -154,6 +164,7 @@ def test_cable_ports_surround_the_target() -> None:
     ("target_port", 0, "port number must be"),
     ("n_cables", 32, r"n_cables must be an integer in 1\.\.31"),
     ("segments", 2, "segments must be"),
+    ("solver", "pgs", "solver must be one of"),
     ("timestep", 0.5, "timestep must be"),
     ("bundle_side", "up", "bundle_side must be"),
     ("switch_face_center", (1.0, 2.0), "switch_face_center must be 3 finite"),
