@@ -1,0 +1,903 @@
+"""A UR5e over ur_rtde: the `Arm` interface streamed as servoJ setpoints from a real-time thread.
+
+Why servoJ (joint position setpoints at 500 Hz) rather than speedL / speedJ:
+
+* The same differential IK (`DiffIK` over the Pinocchio UR5e model) that drives the sim
+  arm turns the Cartesian reference into joint setpoints here, so sim and hardware share
+  their kinematics, joint limits and IK behaviour.
+* Every setpoint is a position, so the safety envelope checks exactly what the robot is
+  told to reach: the TCP of each setpoint inside the workspace box, joint limits, and
+  the joint and TCP speeds between consecutive setpoints.
+* On a lost link a streamed servoJ holds its last target, while a speedL keeps moving
+  until the RTDE watchdog fires (DESIGN.md). The watchdog is set anyway and kicked
+  every cycle.
+
+Threads: the tree calls `move_tool`, `servo_twist`, `stop`, `motion_state`, ... which only
+swap the command under a lock and read the latest snapshot; a servo thread reads the
+controller state, detects faults (protective / emergency stop, stale data, lost link,
+program stopped, rejected or slow commands, force limit), computes the next setpoint and
+sends it. ur_rtde holds the GIL while a call blocks, so a controller that stops
+answering delays other Python threads until ur_rtde's own timeout; those calls are
+timed and reported as a fault.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from bt_cable.errors import BackendError, ConfigurationError
+from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
+from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
+from bt_cable.robots.interface import Arm, Clock, Fault, MotionState
+from bt_cable.robots.pose import Pose, rotation_about, rotation_log
+from bt_cable.robots.ur5e import dh
+from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
+
+Array = npt.NDArray[np.float64]
+
+log = logging.getLogger(__name__)
+
+#: RTDE outputs the arm reads (the receive interface's recipe).
+RECEIVE_VARIABLES = ["timestamp", "actual_q", "actual_qd", "target_q", "actual_TCP_force",
+                     "robot_mode", "safety_mode", "safety_status_bits", "runtime_state",
+                     "robot_status_bits"]
+
+#: Bit of robot_status_bits that says the program (the control script) runs.
+_PROGRAM_RUNNING_BIT = 1 << 1
+
+#: Accelerations of straight-line tool motions [m/s^2, rad/s^2] (as in the sim arm).
+LINEAR_ACCELERATION = 0.5
+ANGULAR_ACCELERATION = 2.0
+
+#: Iterations and tolerance [m, rad] of the IK solve for joint-space goals.
+JOINT_MOVE_IK_ITERATIONS = 500
+JOINT_MOVE_IK_TOLERANCE = (1e-5, 1e-4)
+
+#: Faults after which the controller cannot be commanded (reason prefixes).
+_UNREACHABLE_FAULTS = ("lost link", "stale data", "command timeout")
+
+#: Streamed setpoints keep their TCP speed below this fraction of the envelope's limit.
+SPEED_MARGIN = 0.95
+
+
+_REFUSAL_GRACE = 0.1
+"""How long a refused servoJ waits for the controller state to explain the refusal [s]."""
+
+
+class ArmConnectionError(BackendError):
+    """The arm's controller could not be reached, or refused the control script.
+
+    Attributes:
+        arm: Name of the arm.
+        host: Controller address.
+        step: What was being done ("connect receive", "connect control", "watchdog", ...).
+    """
+
+    def __init__(self, message: str, *, arm: str, host: str, step: str) -> None:
+        super().__init__(f"{arm} ({host}): {step}: {message}")
+        self.arm = arm
+        self.host = host
+        self.step = step
+
+
+@dataclass(frozen=True)
+class UrArmConfig:
+    """How to reach and drive one UR5e.
+
+    Attributes:
+        name: Arm name ("chopstick", "gripper").
+        host: Controller IP address (127.0.0.x for the emulator).
+        base_pose_world: T_world_base: the arm's base (the controller's base frame) in
+            the world frame, from calibration.
+        tcp_offset: T_flange_tcp: the tool centre point in the flange frame.
+        frequency_hz: Servo stream and RTDE data rate [Hz] (500 on e-Series).
+        stale_timeout: The controller's data counts as stale when its timestamp has not
+            advanced for this long [s].
+        watchdog_min_hz: The controller's RTDE watchdog stops the control script when
+            no input arrives for 1 / this [Hz].
+        servo_lookahead: servoJ lookahead time [s], in [0.03, 0.2].
+        servo_gain: servoJ proportional gain, in [100, 2000].
+        stop_deceleration: Joint deceleration of stops [rad/s^2].
+        reach_tolerance: A pose target counts as reached within (distance [m], angle [rad]).
+        ik_gain: Fraction of the setpoint-to-reference error the IK corrects per cycle,
+            in (0, 1].
+        ik_solver: QP solver of the differential IK.
+        upload_script: Let ur_rtde upload its control script (True for the robot and the
+            emulator; False when the script is started some other way).
+        connect_timeout: How long to wait for the first fresh data package [s].
+        command_timeout: A controller call taking longer than this is a fault [s].
+    """
+
+    name: str
+    host: str
+    base_pose_world: Pose
+    tcp_offset: Pose
+    frequency_hz: float = 500.0
+    stale_timeout: float = 0.1
+    watchdog_min_hz: float = 20.0
+    servo_lookahead: float = 0.1
+    servo_gain: float = 300.0
+    stop_deceleration: float = 2.0
+    reach_tolerance: tuple[float, float] = (1.0e-3, math.radians(0.5))
+    ik_gain: float = 0.05
+    ik_solver: str = "daqp"
+    upload_script: bool = True
+    connect_timeout: float = 10.0
+    command_timeout: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ConfigurationError("UrArmConfig: name must not be empty")
+        if not isinstance(self.host, str) or not self.host:
+            raise ConfigurationError(f"UrArmConfig {self.name}: host must be an address, "
+                                     f"got {self.host!r}")
+        for what in ("base_pose_world", "tcp_offset"):
+            if not isinstance(getattr(self, what), Pose):
+                raise ConfigurationError(f"UrArmConfig {self.name}: {what} must be a Pose, got "
+                                         f"{type(getattr(self, what)).__name__}")
+        positive = ("frequency_hz", "stale_timeout", "watchdog_min_hz", "stop_deceleration",
+                    "connect_timeout", "command_timeout")
+        for what in positive:
+            value = getattr(self, what)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ConfigurationError(f"UrArmConfig {self.name}: {what} must be > 0, got "
+                                         f"{value!r}")
+        if not 0.03 <= self.servo_lookahead <= 0.2:
+            raise ConfigurationError(f"UrArmConfig {self.name}: servo_lookahead must be in "
+                                     f"[0.03, 0.2] [s], got {self.servo_lookahead}")
+        if not 100.0 <= self.servo_gain <= 2000.0:
+            raise ConfigurationError(f"UrArmConfig {self.name}: servo_gain must be in "
+                                     f"[100, 2000], got {self.servo_gain}")
+        if not 0.0 < self.ik_gain <= 1.0:
+            raise ConfigurationError(f"UrArmConfig {self.name}: ik_gain must be in (0, 1], "
+                                     f"got {self.ik_gain}")
+        if self.watchdog_min_hz >= self.frequency_hz:
+            raise ConfigurationError(
+                f"UrArmConfig {self.name}: watchdog_min_hz {self.watchdog_min_hz} must be "
+                f"below frequency_hz {self.frequency_hz}")
+        if self.stale_timeout < 2.0 / self.frequency_hz:
+            raise ConfigurationError(
+                f"UrArmConfig {self.name}: stale_timeout {self.stale_timeout} s is shorter "
+                f"than two data periods at {self.frequency_hz} Hz")
+        tol = self.reach_tolerance
+        if len(tol) != 2 or not all(isinstance(v, int | float) and v > 0.0 for v in tol):
+            raise ConfigurationError(f"UrArmConfig {self.name}: reach_tolerance must be "
+                                     f"(distance [m], angle [rad]) > 0, got {tol!r}")
+
+
+ControlFactory = Callable[[UrArmConfig], Any]
+"""Makes the control interface (default: `rtde_control.RTDEControlInterface`)."""
+
+ReceiveFactory = Callable[[UrArmConfig], Any]
+"""Makes the receive interface (default: `rtde_receive.RTDEReceiveInterface`)."""
+
+
+def default_receive_factory(config: UrArmConfig) -> Any:
+    """The real `RTDEReceiveInterface` with the arm's recipe."""
+    import rtde_receive
+
+    return rtde_receive.RTDEReceiveInterface(config.host, config.frequency_hz,
+                                             RECEIVE_VARIABLES)
+
+
+def default_control_factory(config: UrArmConfig) -> Any:
+    """The real `RTDEControlInterface` (uploads ur_rtde's control script)."""
+    import rtde_control
+
+    cls = rtde_control.RTDEControlInterface
+    flags = cls.FLAG_UPLOAD_SCRIPT if config.upload_script else 0
+    return cls(config.host, config.frequency_hz, flags)
+
+
+class _Mode(Enum):
+    HOLD = "hold"
+    PATH = "path"
+    JOINT = "joint"
+    TWIST = "twist"
+    STOPPING = "stopping"
+
+
+@dataclass
+class _Path:
+    """A straight-line tool motion with a trapezoidal profile of its parameter s in [0, 1]."""
+
+    start: Pose
+    target: Pose
+    t0: float
+    rate: float
+    ramp: float
+    axis_angle: Array
+
+    @staticmethod
+    def plan(start: Pose, target: Pose, t0: float, linear_speed: float,
+             angular_speed: float) -> _Path:
+        distance, angle = start.error_to(target)
+        nominal = max(distance / linear_speed, angle / angular_speed)
+        axis_angle = rotation_log(start.rotation.T @ target.rotation)
+        if nominal <= 0.0:
+            return _Path(start, target, t0, 0.0, 0.0, axis_angle)
+        ramp = min(max(linear_speed / LINEAR_ACCELERATION,
+                       angular_speed / ANGULAR_ACCELERATION), nominal)
+        rate = 1.0 / nominal if ramp < nominal else 1.0 / ramp
+        return _Path(start, target, t0, rate, ramp, axis_angle)
+
+    @property
+    def duration(self) -> float:
+        return 0.0 if self.rate == 0.0 else 1.0 / self.rate + self.ramp
+
+    def _s(self, t: float) -> tuple[float, float]:
+        if self.rate == 0.0:
+            return 1.0, 0.0
+        tau, total, ramp, rate = t - self.t0, self.duration, self.ramp, self.rate
+        if tau <= 0.0:
+            return 0.0, 0.0
+        if tau >= total:
+            return 1.0, 0.0
+        if tau < ramp:
+            return 0.5 * rate * tau * tau / ramp, rate * tau / ramp
+        if tau > total - ramp:
+            rest = total - tau
+            return 1.0 - 0.5 * rate * rest * rest / ramp, rate * rest / ramp
+        return rate * (tau - 0.5 * ramp), rate
+
+    def reference(self, t: float) -> tuple[Pose, Array]:
+        """Reference tool pose at time t and its twist in the reference tool axes."""
+        s, ds = self._s(t)
+        dp = self.target.translation - self.start.translation
+        angle = float(np.linalg.norm(self.axis_angle))
+        rot = self.start.rotation @ rotation_about(self.axis_angle, s * angle) \
+            if angle > 1e-12 else self.start.rotation
+        twist = np.empty(6)
+        twist[:3] = rot.T @ (ds * dp)
+        twist[3:] = ds * self.axis_angle
+        return Pose(rot, self.start.translation + s * dp), twist
+
+
+@dataclass
+class _JointPath:
+    """A joint-space motion with a cubic time law."""
+
+    start: Array
+    goal: Array
+    target: Pose
+    t0: float
+    duration: float
+
+    def reference(self, t: float) -> Array:
+        if self.duration <= 0.0:
+            return self.goal.copy()
+        tau = min(1.0, max(0.0, (t - self.t0) / self.duration))
+        return self.start + (3.0 * tau * tau - 2.0 * tau**3) * (self.goal - self.start)
+
+
+@dataclass(frozen=True)
+class _Snapshot:
+    """What the servo thread last measured."""
+
+    time: float
+    q: Array
+    tool_pose: Pose
+    wrench_tool: Array
+    controller_time: float
+
+
+class UrRtdeArm(Arm):
+    """One UR5e driven over ur_rtde: servoJ setpoints from differential IK at 500 Hz.
+
+    Connects on construction (receive interface first, then the control interface,
+    which uploads ur_rtde's control script), sets the controller's RTDE watchdog, and
+    starts the servo thread. Every setpoint is checked by the envelope before it is
+    sent; a violation, a protective or emergency stop, stale data, a lost link, a
+    stopped program, a rejected or slow command, or a wrench above the envelope's limit
+    stops the arm and latches a `Fault` with the reason and the data (`fault()`,
+    `motion_state()` FAULT). Commands given while faulted are ignored.
+
+    Args:
+        config: Connection and control settings.
+        envelope: The arm's safety limits; its checks run over this arm's kinematics
+            (base calibration and TCP offset of `config`).
+        clock: The backend's clock (monotonic on hardware): times paths and faults.
+        control_factory: Makes the control interface from the config (tests inject a
+            fake); default the real `RTDEControlInterface`.
+        receive_factory: Likewise for the receive interface.
+        autostart: Start the servo thread (False: the caller runs `servo_cycle()`, for
+            deterministic tests and offline checks).
+
+    Raises:
+        ArmConnectionError: If the controller cannot be reached or sends no fresh data.
+    """
+
+    def __init__(self, config: UrArmConfig, envelope: SafetyEnvelope, clock: Clock, *,
+                 control_factory: ControlFactory | None = None,
+                 receive_factory: ReceiveFactory | None = None,
+                 autostart: bool = True) -> None:
+        if not isinstance(config, UrArmConfig):
+            raise ConfigurationError(f"UrRtdeArm: config must be UrArmConfig, got "
+                                     f"{type(config).__name__}")
+        self.name = config.name
+        self.config = config
+        self.clock = clock
+        self._dt = 1.0 / config.frequency_hz
+        pin_model = build_pinocchio_model(pose_world_base=config.base_pose_world,
+                                          pose_tool0_tcp=config.tcp_offset)
+        limits = envelope.limits
+        vmax = np.minimum(dh.V_MAX, limits.max_joint_speed)
+        self._ik = DiffIK(pin_model, frame="tcp", solver=config.ik_solver, dt=self._dt,
+                          gain=config.ik_gain, velocity_limit=vmax)
+        self._ik_offline = DiffIK(pin_model, frame="tcp", solver=config.ik_solver, dt=0.01,
+                                  gain=1.0)
+        self._fk_lock = threading.Lock()
+        self.envelope = SafetyEnvelope(limits, _LockedFk(self._ik_offline, self._fk_lock),
+                                       arm=config.name)
+        self._servo_envelope = SafetyEnvelope(limits, self._ik, arm=config.name)
+        self._R_base_world = np.asarray(config.base_pose_world.rotation).T
+        self._lock = threading.Lock()
+        self._mode = _Mode.HOLD
+        self._path: _Path | None = None
+        self._joint_path: _JointPath | None = None
+        self._twist_tool = np.zeros(6)
+        self._twist_ref: Pose | None = None
+        self._target: Pose | None = None
+        self._reached = False
+        self._fault: Fault | None = None
+        self._faulted_handled = False
+        self._stop_requested = False
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self.violations: list[SafetyViolation] = []
+        self.commands_sent = 0
+        self.max_cycle_time = 0.0
+
+        receive_factory = receive_factory or default_receive_factory
+        control_factory = control_factory or default_control_factory
+        self._receive: Any = None
+        self._control: Any = None
+        try:
+            self._receive = receive_factory(config)
+        except Exception as exc:  # ur_rtde raises RuntimeError on any connection failure
+            raise ArmConnectionError(str(exc), arm=config.name, host=config.host,
+                                     step="connect receive interface") from exc
+        try:
+            self._control = control_factory(config)
+        except Exception as exc:
+            self._disconnect_receive()
+            raise ArmConnectionError(str(exc), arm=config.name, host=config.host,
+                                     step="connect control interface") from exc
+        try:
+            if not self._control.setWatchdog(config.watchdog_min_hz):
+                raise ArmConnectionError("the controller refused setWatchdog",
+                                         arm=config.name, host=config.host, step="watchdog")
+            snapshot = self._wait_first_data()
+        except Exception:
+            self._disconnect_all()
+            raise
+        self._snapshot = snapshot
+        self._q_cmd = snapshot.q.copy()
+        self._q_prev_cmd = snapshot.q.copy()
+        self._last_ts = snapshot.controller_time
+        self._last_ts_change = time.monotonic()
+        if autostart:
+            self._running = True
+            self._thread = threading.Thread(target=self._servo_loop, daemon=True,
+                                            name=f"ur-servo-{config.name}")
+            self._thread.start()
+
+    # -- connection -------------------------------------------------------------------
+    def _wait_first_data(self) -> _Snapshot:
+        deadline = time.monotonic() + self.config.connect_timeout
+        first = float(self._receive.getTimestamp())
+        while True:
+            ts = float(self._receive.getTimestamp())
+            q = np.asarray(self._receive.getActualQ(), dtype=float)
+            if ts != first and q.shape == (6,):
+                return self._measure(ts, q)
+            if time.monotonic() > deadline:
+                raise ArmConnectionError(
+                    f"no fresh data within {self.config.connect_timeout} s (timestamp stuck "
+                    f"at {ts})", arm=self.name, host=self.config.host, step="first data")
+            time.sleep(0.005)
+
+    def _measure(self, ts: float, q: Array) -> _Snapshot:
+        pose = self._ik.fk(q)  # the servo thread's own model (the constructor's before it)
+        force = np.asarray(self._receive.getActualTCPForce(), dtype=float)
+        # actual_TCP_force is in the base axes at the TCP: rotate into the tool axes.
+        R_base_tool = self._R_base_world @ pose.rotation
+        wrench = np.concatenate([R_base_tool.T @ force[:3], R_base_tool.T @ force[3:]])
+        return _Snapshot(self.clock.now(), q, pose, wrench, ts)
+
+    def _disconnect_receive(self) -> None:
+        if self._receive is not None:
+            try:
+                self._receive.disconnect()
+            except Exception as exc:  # already gone: nothing left to release
+                log.debug("%s: receive disconnect: %s", self.name, exc)
+
+    def _disconnect_all(self, stop_script: bool = True) -> None:
+        if self._control is not None:
+            if stop_script:
+                # Only over a live link: on a dead one ur_rtde waits for the program to end.
+                try:
+                    self._control.stopScript()
+                except Exception as exc:
+                    log.debug("%s: stopScript: %s", self.name, exc)
+            try:
+                self._control.disconnect()
+            except Exception as exc:
+                log.debug("%s: control disconnect: %s", self.name, exc)
+        self._disconnect_receive()
+
+    def close(self) -> None:
+        """Stop the arm, end the servo thread and disconnect (safe to call twice)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._thread is not None:
+            with self._lock:
+                if self._fault is None:
+                    self._stop_requested = True
+                    self._mode = _Mode.STOPPING
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:
+                with self._lock:
+                    if self._mode is _Mode.HOLD or self._fault is not None:
+                        break
+                time.sleep(0.01)
+            self._running = False
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        healthy = self._fault is None
+        if healthy and self._control is not None:
+            try:
+                self._control.servoStop()
+            except Exception as exc:
+                log.debug("%s: servoStop: %s", self.name, exc)
+        self._disconnect_all(stop_script=healthy)
+
+    # -- Arm interface ------------------------------------------------------------------
+    def tool_pose(self) -> Pose:
+        return self._snapshot.tool_pose
+
+    def joint_positions(self) -> Array:
+        """Measured joint positions [rad]."""
+        return self._snapshot.q.copy()
+
+    def controller_timestamp(self) -> float:
+        """The controller's timestamp of the last data package [s]."""
+        return self._snapshot.controller_time
+
+    def _reject(self, violation: SafetyViolation) -> None:
+        """A command outside the envelope: nothing is sent, the arm stops with the fault."""
+        self.violations.append(violation)
+        with self._lock:
+            if self._fault is None:
+                self._fault = violation.to_fault()
+            self._mode = _Mode.STOPPING
+
+    def _check_speeds(self, linear_speed: float, angular_speed: float) -> bool:
+        try:
+            self.envelope.check_speeds(linear_speed, angular_speed)
+        except SafetyViolation as v:
+            self._reject(v)
+            return False
+        return True
+
+    def move_tool(self, target_world: Pose, *, linear_speed: float,
+                  angular_speed: float) -> None:
+        if self._fault is not None or not self._check_speeds(linear_speed, angular_speed):
+            return
+        try:
+            self.envelope.check_tool_target(target_world)
+        except SafetyViolation as v:
+            self._reject(v)
+            return
+        with self._lock:
+            start = self._reference_now_locked()
+            self._path = _Path.plan(start, target_world, self.clock.now(), linear_speed,
+                                    angular_speed)
+            self._target = target_world
+            self._mode = _Mode.PATH
+            self._reached = False
+            self._stop_requested = False
+
+    def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
+                              angular_speed: float) -> None:
+        if self._fault is not None or not self._check_speeds(linear_speed, angular_speed):
+            return
+        try:
+            self.envelope.check_tool_target(target_world)
+        except SafetyViolation as v:
+            self._reject(v)
+            return
+        with self._lock:
+            q_start = self._q_cmd.copy()
+        q_goal = self._solve_ik(q_start, target_world)
+        if q_goal is None:
+            with self._lock:
+                if self._fault is None:
+                    p = target_world.translation
+                    self._fault = Fault("IK: joint-space target unreachable",
+                                        {"x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
+                                         "time": self.clock.now()})
+                self._mode = _Mode.STOPPING
+            return
+        try:
+            self.envelope.check_joint_path(q_start, q_goal)
+        except SafetyViolation as v:
+            self._reject(v)
+            return
+        distance, angle = self.tool_pose().error_to(target_world)
+        lim = self.envelope.limits
+        # A cubic time law peaks at 1.5x the mean rate: size the duration so that the
+        # joints and the TCP (sampled along the joint path) stay below the limits.
+        vmax = SPEED_MARGIN * lim.max_joint_speed / 1.5
+        tcp_rate, ang_rate = self._tcp_path_rates(q_start, q_goal)
+        duration = max(distance / linear_speed, angle / angular_speed,
+                       float(np.max(np.abs(q_goal - q_start))) / vmax,
+                       1.5 * tcp_rate / (SPEED_MARGIN * lim.max_tcp_speed),
+                       1.5 * ang_rate / (SPEED_MARGIN * lim.max_tcp_angular_speed))
+        with self._lock:
+            self._joint_path = _JointPath(q_start, q_goal, target_world, self.clock.now(),
+                                          duration)
+            self._target = target_world
+            self._mode = _Mode.JOINT
+            self._reached = False
+            self._stop_requested = False
+
+    def _tcp_path_rates(self, q_start: Array, q_goal: Array, samples: int = 64
+                        ) -> tuple[float, float]:
+        """Largest TCP distance [m] and angle [rad] per unit of the joint path parameter."""
+        ds = 1.0 / samples
+        with self._fk_lock:
+            poses = [self._ik_offline.fk(q_start + s * (q_goal - q_start))
+                     for s in np.linspace(0.0, 1.0, samples + 1)]
+        rates = [a.error_to(b) for a, b in itertools.pairwise(poses)]
+        return (max(r[0] for r in rates) / ds * 1.1, max(r[1] for r in rates) / ds * 1.1)
+
+    def _solve_ik(self, q0: Array, target: Pose) -> Array | None:
+        q = q0.copy()
+        with self._fk_lock:
+            for _ in range(JOINT_MOVE_IK_ITERATIONS):
+                try:
+                    dq = self._ik_offline.step(q, target_pose_world=target)
+                except IKInfeasibleError:
+                    return None
+                q += dq
+                if float(np.max(np.abs(dq))) < 1e-9:
+                    break
+            dp, dr = self._ik_offline.fk(q).error_to(target)
+        ok = dp < JOINT_MOVE_IK_TOLERANCE[0] and dr < JOINT_MOVE_IK_TOLERANCE[1]
+        return q if ok else None
+
+    def servo_twist(self, twist_tool: Array) -> None:
+        if self._fault is not None:
+            return
+        tw = np.asarray(twist_tool, dtype=float)
+        try:
+            self.envelope.check_twist(tw, self.tool_pose())
+        except SafetyViolation as v:
+            self._reject(v)
+            return
+        with self._lock:
+            if self._mode is not _Mode.TWIST:
+                self._twist_ref = self._reference_now_locked()
+            self._twist_tool = tw.reshape(6).copy()
+            self._mode = _Mode.TWIST
+            self._reached = False
+            self._stop_requested = False
+
+    def motion_state(self) -> MotionState:
+        with self._lock:
+            if self._fault is not None:
+                return MotionState.FAULT
+            if self._mode in (_Mode.PATH, _Mode.JOINT):
+                return MotionState.REACHED if self._reached else MotionState.MOVING
+            if self._mode is _Mode.TWIST:
+                return MotionState.MOVING
+            return MotionState.IDLE
+
+    def wrench_tool(self) -> Array:
+        return self._snapshot.wrench_tool.copy()
+
+    def stop(self) -> None:
+        with self._lock:
+            if self._mode is not _Mode.HOLD:
+                self._mode = _Mode.STOPPING
+            self._stop_requested = True
+
+    def fault(self) -> Fault | None:
+        return self._fault
+
+    def clear_fault(self) -> None:
+        """Forget the latched fault and hold where the arm is (an operator decision).
+
+        The next servo cycle checks the controller again: a fault that persists (a
+        protective stop not yet unlocked, a dead link) latches again.
+        """
+        with self._lock:
+            self._fault = None
+            self._faulted_handled = False
+            self._mode = _Mode.HOLD
+            self._path = None
+            self._joint_path = None
+            self._q_cmd = self._snapshot.q.copy()
+            self._q_prev_cmd = self._q_cmd.copy()
+            self._last_ts_change = time.monotonic()
+
+    def servo_cycle(self) -> None:
+        """Run one servo cycle now (what the servo thread does every period)."""
+        if self._thread is not None:
+            raise BackendError(f"{self.name}: servo_cycle() is for arms built with "
+                               f"autostart=False; the servo thread runs this one")
+        self._cycle()
+
+    # -- servo thread -------------------------------------------------------------------
+    def _reference_now_locked(self) -> Pose:
+        """Where the current command wants the tool now (the setpoint when holding)."""
+        if self._mode is _Mode.PATH and self._path is not None:
+            return self._path.reference(self.clock.now())[0]
+        if self._mode is _Mode.TWIST and self._twist_ref is not None:
+            return self._twist_ref
+        with self._fk_lock:
+            return self._ik_offline.fk(self._q_cmd)
+
+    def _latch(self, reason: str, evidence: dict[str, float]) -> None:
+        with self._lock:
+            if self._fault is None:
+                evidence = {**evidence, "time": self.clock.now()}
+                self._fault = Fault(reason, evidence)
+                log.warning("%s: fault: %s %s", self.name, reason, evidence)
+            self._mode = _Mode.STOPPING
+
+    def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+        """Call the controller; an exception or a slow answer is a fault (returns None)."""
+        t0 = time.monotonic()
+        try:
+            result = fn(*args)
+        except Exception as exc:  # ur_rtde raises RuntimeError when the link is gone
+            self._latch(f"lost link: {what} failed: {exc}", {"elapsed": time.monotonic() - t0})
+            return None
+        elapsed = time.monotonic() - t0
+        if elapsed > self.config.command_timeout:
+            self._latch(f"command timeout: {what} took {elapsed:.2f} s (controller not "
+                        f"answering)", {"elapsed": elapsed,
+                                        "limit": self.config.command_timeout})
+            return None
+        return result
+
+    def _servo_loop(self) -> None:
+        period = self._dt
+        t_next = time.monotonic()
+        while self._running:
+            t0 = time.monotonic()
+            try:
+                self._cycle()
+            except Exception as exc:  # never let the servo thread die silently
+                self._latch(f"servo thread error: {type(exc).__name__}: {exc}", {})
+            elapsed = time.monotonic() - t0
+            self.max_cycle_time = max(self.max_cycle_time, elapsed)
+            t_next += period
+            delay = t_next - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            else:
+                t_next = time.monotonic()
+
+    def _read_state(self) -> bool:
+        """Read the controller; latch a fault when it says the arm cannot move."""
+        rc = self._receive
+        if self._faulted_handled and self._fault is not None and \
+                self._fault.reason.startswith(_UNREACHABLE_FAULTS):
+            return False  # nothing fresh will come
+        try:
+            connected = bool(rc.isConnected())
+            ts = float(rc.getTimestamp())
+            q = np.asarray(rc.getActualQ(), dtype=float)
+            protective = bool(rc.isProtectiveStopped())
+            emergency = bool(rc.isEmergencyStopped())
+            status = int(rc.getRobotStatus())
+            safety_mode = int(rc.getSafetyMode())
+        except Exception as exc:
+            self._latch(f"lost link: reading the controller failed: {exc}", {})
+            return False
+        now = time.monotonic()
+        if ts != self._last_ts:
+            self._last_ts = ts
+            self._last_ts_change = now
+        if q.shape == (6,) and np.all(np.isfinite(q)):
+            self._snapshot = self._measure(ts, q)
+        if not connected:
+            self._latch("lost link: RTDE receive interface disconnected",
+                        {"controller_time": ts})
+            return False
+        if now - self._last_ts_change > self.config.stale_timeout:
+            self._latch("stale data: controller timestamp not advancing",
+                        {"controller_time": ts, "stale_for": now - self._last_ts_change,
+                         "limit": self.config.stale_timeout})
+            return False
+        if emergency:
+            self._latch("emergency stop", {"safety_mode": float(safety_mode)})
+            return False
+        if protective:
+            self._latch("protective stop", {"safety_mode": float(safety_mode)})
+            return False
+        if not status & _PROGRAM_RUNNING_BIT:
+            self._latch("control script not running (RTDE watchdog fired or program stopped)",
+                        {"robot_status_bits": float(status), "controller_time": ts})
+            return False
+        try:
+            self._servo_envelope.check_wrench(self._snapshot.wrench_tool)
+        except SafetyViolation as v:
+            self.violations.append(v)
+            fault = v.to_fault()
+            self._latch(fault.reason, fault.evidence)
+            return False
+        return True
+
+    def _cycle(self) -> None:
+        self._read_state()  # keeps measuring after a fault (tool_pose, wrench stay live)
+        if self._fault is not None:
+            if not self._faulted_handled:
+                self._faulted_handled = True
+                self._stop_controller()
+            return
+        with self._lock:
+            mode = self._mode
+            q_cmd = self._q_cmd
+        now = self.clock.now()
+        q_next: Array | None
+        if mode is _Mode.HOLD:
+            q_next = q_cmd
+        elif mode is _Mode.STOPPING:
+            q_next = self._decelerate(q_cmd)
+        elif mode is _Mode.JOINT:
+            q_next = self._joint_setpoint(now)
+        else:
+            q_next = self._cartesian_setpoint(mode, q_cmd, now)
+        if q_next is None:
+            return
+        try:
+            self._servo_envelope.check_joint_step(q_cmd, q_next, self._dt)
+        except SafetyViolation as v:
+            self.violations.append(v)
+            fault = v.to_fault()
+            self._latch(fault.reason, fault.evidence)
+            self._faulted_handled = True
+            self._stop_controller()
+            return
+        ok = self._call("servoJ", self._control.servoJ, [float(v) for v in q_next], 0.0, 0.0,
+                        self._dt, self.config.servo_lookahead, self.config.servo_gain)
+        if ok is None:
+            return
+        if not ok:
+            # Attribute the refusal: a safety stop usually explains it, but its state
+            # arrives with the next data packages, after the refusal. Send nothing more
+            # and give the state a few cycles to say why before blaming the script.
+            deadline = time.monotonic() + _REFUSAL_GRACE
+            while self._fault is None and time.monotonic() < deadline:
+                if not self._read_state():
+                    break
+                time.sleep(self._dt)
+            self._latch("servoJ rejected by the controller (control script not ready)", {})
+            return
+        self.commands_sent += 1
+        self._call("kickWatchdog", self._control.kickWatchdog)
+        with self._lock:
+            self._q_prev_cmd = q_cmd
+            self._q_cmd = np.asarray(q_next, dtype=float)
+
+    def _stop_controller(self) -> None:
+        """After a fault: stop whatever the controller still does (errors are expected).
+
+        Not after a lost link, stale data or a command timeout: ur_rtde's stop commands
+        wait for the control script's answer in data that no longer comes (holding the
+        GIL for seconds); the controller's RTDE watchdog stops the arm instead, and a
+        streamed servoJ holds its last target until then.
+        """
+        fault = self._fault
+        if fault is not None and fault.reason.startswith(_UNREACHABLE_FAULTS):
+            return
+        ctl = self._control
+        for what, fn, args in (("servoStop", ctl.servoStop, (10.0,)),
+                               ("stopJ", ctl.stopJ, (self.config.stop_deceleration, True))):
+            t0 = time.monotonic()
+            try:
+                fn(*args)
+            except Exception as exc:
+                log.debug("%s: %s after fault: %s", self.name, what, exc)
+            if time.monotonic() - t0 > self.config.command_timeout:
+                break
+
+    def _decelerate(self, q_cmd: Array) -> Array:
+        """The next setpoint of a stop: the setpoint speed ramps down at stop_deceleration."""
+        with self._lock:
+            v = (q_cmd - self._q_prev_cmd) / self._dt
+        dv = self.config.stop_deceleration * self._dt
+        speed = float(np.max(np.abs(v)))
+        if speed <= dv:
+            with self._lock:
+                self._mode = _Mode.HOLD
+                self._path = None
+                self._joint_path = None
+            return q_cmd
+        v = v * (speed - dv) / speed
+        return np.asarray(q_cmd + v * self._dt)
+
+    def _joint_setpoint(self, now: float) -> Array | None:
+        with self._lock:
+            path = self._joint_path
+        if path is None:
+            return None
+        q_ref = path.reference(now)
+        if now >= path.t0 + path.duration:
+            dp, dr = self._snapshot.tool_pose.error_to(path.target)
+            tol = self.config.reach_tolerance
+            if dp <= tol[0] and dr <= tol[1]:
+                with self._lock:
+                    self._reached = True
+        return q_ref
+
+    def _cartesian_setpoint(self, mode: _Mode, q_cmd: Array, now: float) -> Array | None:
+        with self._lock:
+            path, tw, ref = self._path, self._twist_tool.copy(), self._twist_ref
+        if mode is _Mode.PATH and path is not None:
+            target, feedforward = path.reference(now + self._dt)
+            if now >= path.t0 + path.duration:
+                dp, dr = self._snapshot.tool_pose.error_to(path.target)
+                tol = self.config.reach_tolerance
+                if dp <= tol[0] and dr <= tol[1]:
+                    with self._lock:
+                        self._reached = True
+        elif mode is _Mode.TWIST and ref is not None:
+            target = ref.translated_local(tw[:3] * self._dt)
+            if np.any(tw[3:]):
+                target = target.rotated_local(tw[3:], float(np.linalg.norm(tw[3:])) * self._dt)
+            feedforward = tw
+            with self._lock:
+                self._twist_ref = target
+        else:
+            return None
+        try:
+            dq = self._ik.step(q_cmd, target_pose_world=target, twist_frame=feedforward)
+        except IKInfeasibleError as exc:
+            self._latch(f"IK infeasible: {exc}", {})
+            self._faulted_handled = True
+            self._stop_controller()
+            return None
+        return self._limit_tcp_speed(q_cmd, dq)
+
+    def _limit_tcp_speed(self, q_cmd: Array, dq: Array) -> Array:
+        """Scale a joint step so that the TCP moves below the envelope's speed limits."""
+        lim = self.envelope.limits
+        p0 = self._ik.fk(q_cmd)
+        p1 = self._ik.fk(q_cmd + dq)
+        dp, dr = p0.error_to(p1)
+        scale = 1.0
+        if dp > 0.0:
+            scale = min(scale, SPEED_MARGIN * lim.max_tcp_speed * self._dt / dp)
+        if dr > 0.0:
+            scale = min(scale, SPEED_MARGIN * lim.max_tcp_angular_speed * self._dt / dr)
+        return np.asarray(q_cmd + dq * scale)
+
+
+class _LockedFk:
+    """FK of a DiffIK behind a lock (the offline IK is shared by two threads)."""
+
+    def __init__(self, ik: DiffIK, lock: threading.Lock) -> None:
+        self._ik = ik
+        self._lock = lock
+
+    def fk(self, q: Array) -> Pose:
+        with self._lock:
+            return self._ik.fk(q)

@@ -1,0 +1,198 @@
+"""UrRtdeArm's logic over fake ur_rtde interfaces: config, motion, fault detection."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from ur_arm_fakes import LIMITS, Q_HOME, FakeControl, FakeReceive, ManualClock, arm_config
+
+from bt_cable.errors import ConfigurationError
+from bt_cable.robots.hardware.safety import SafetyEnvelope
+from bt_cable.robots.hardware.ur_arm import ArmConnectionError, UrRtdeArm
+from bt_cable.robots.ik.diff_ik import DiffIK
+from bt_cable.robots.interface import MotionState
+from bt_cable.robots.pose import Pose, rotation_about
+from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
+
+DT = 0.002
+
+
+def make_arm(clock: ManualClock | None = None, **overrides: object
+             ) -> tuple[UrRtdeArm, FakeControl, FakeReceive, ManualClock]:
+    control = FakeControl()
+    receive = FakeReceive(control=control)
+    clock = clock or ManualClock()
+    arm = UrRtdeArm(arm_config(**overrides), SafetyEnvelope(LIMITS), clock,
+                    control_factory=lambda c: control, receive_factory=lambda c: receive,
+                    autostart=False)
+    return arm, control, receive, clock
+
+
+def run(arm: UrRtdeArm, clock: ManualClock, seconds: float) -> None:
+    for _ in range(round(seconds / DT)):
+        clock.t += DT
+        arm.servo_cycle()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"servo_lookahead": 0.5}, "servo_lookahead must be in"),
+    ({"servo_gain": 50.0}, "servo_gain must be in"),
+    ({"watchdog_min_hz": 600.0}, "watchdog_min_hz 600.0 must be below"),
+    ({"stale_timeout": 0.001}, "shorter than two data periods"),
+    ({"base_pose_world": "here"}, "base_pose_world must be a Pose"),
+    ({"name": ""}, "name must not be empty"),
+])
+def test_config_validation(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigurationError, match=message):
+        arm_config(**kwargs)
+
+
+def test_connect_sets_watchdog_and_reports_connection_errors() -> None:
+    arm, control, _, _ = make_arm()
+    assert control.watchdog_hz == 2.0
+    arm.close()
+
+    def refuse(config: object) -> object:
+        raise RuntimeError("Could not connect to: 127.0.0.9 at 30004, verify the IP")
+
+    with pytest.raises(ArmConnectionError, match="connect control interface: Could not") as e:
+        UrRtdeArm(arm_config(host="127.0.0.9"), SafetyEnvelope(LIMITS), ManualClock(),
+                  control_factory=refuse, receive_factory=lambda c: FakeReceive())
+    assert e.value.host == "127.0.0.9"
+    stuck = FakeReceive(advance=False)
+    with pytest.raises(ArmConnectionError, match="no fresh data"):
+        UrRtdeArm(arm_config(connect_timeout=0.05), SafetyEnvelope(LIMITS), ManualClock(),
+                  control_factory=lambda c: FakeControl(), receive_factory=lambda c: stuck)
+
+
+def test_move_tool_reaches_the_target_with_every_setpoint_checked() -> None:
+    arm, control, _, clock = make_arm()
+    start = arm.tool_pose()
+    target = start.translated_local([0.04, -0.02, 0.03]).rotated_local([0, 0, 1], 0.2)
+    arm.move_tool(target, linear_speed=0.1, angular_speed=0.5)
+    assert arm.motion_state() is MotionState.MOVING
+    run(arm, clock, 1.5)
+    assert arm.motion_state() is MotionState.REACHED, arm.fault()
+    dp, dr = arm.tool_pose().error_to(target)
+    assert dp < 1e-3 and dr < math.radians(0.5)
+    steps = np.diff(np.array(control.servo_q), axis=0)
+    assert np.max(np.abs(steps)) / DT <= LIMITS.max_joint_speed
+    assert control.kicks == len(control.servo_q)  # the watchdog kicked every cycle
+
+
+def test_joint_space_move_and_twist() -> None:
+    arm, control, _, clock = make_arm()
+    target = arm.tool_pose().translated_local([0.1, 0.05, -0.05])
+    arm.move_tool_joint_space(target, linear_speed=0.2, angular_speed=0.5)
+    run(arm, clock, 4.0)
+    assert arm.motion_state() is MotionState.REACHED, arm.fault()
+    assert arm.tool_pose().error_to(target)[0] < 1e-3
+    p0 = arm.tool_pose().translation.copy()
+    arm.servo_twist(np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.5)
+    moved = arm.tool_pose().translation - p0
+    axis = arm.tool_pose().rotation[:, 2]
+    assert float(moved @ axis) == pytest.approx(0.025, abs=2e-3)
+    arm.stop()
+    run(arm, clock, 0.5)
+    assert arm.motion_state() is MotionState.IDLE
+    last = np.array(control.servo_q[-5:])
+    assert np.allclose(last, last[0])  # holding: the same setpoint
+
+
+def test_rejected_commands_send_nothing_and_fault_with_the_data() -> None:
+    arm, control, _, clock = make_arm()
+    run(arm, clock, 0.02)
+    n = len(control.servo_q)
+    arm.move_tool(Pose.from_translation([0.2, 0.2, 1.5]), linear_speed=0.1, angular_speed=0.5)
+    fault = arm.fault()
+    assert fault is not None and "workspace" in fault.reason and fault.evidence["z"] == 1.5
+    run(arm, clock, 0.02)
+    assert len(control.servo_q) == n and "servoStop" in control.calls
+    assert arm.motion_state() is MotionState.FAULT
+    arm.clear_fault()
+    arm.move_tool(arm.tool_pose(), linear_speed=0.5, angular_speed=0.5)
+    assert arm.violations[-1].check == "tcp_speed"
+
+
+@pytest.mark.parametrize(("inject", "reason"), [
+    (lambda r: setattr(r, "protective", True), "protective stop"),
+    (lambda r: setattr(r, "emergency", True), "emergency stop"),
+    (lambda r: setattr(r, "connected", False), "lost link"),
+    (lambda r: setattr(r, "program_running", False), "control script not running"),
+    (lambda r: setattr(r, "force_base", np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0])), "force"),
+])
+def test_controller_faults_stop_the_stream(inject: object, reason: str) -> None:
+    arm, control, receive, clock = make_arm()
+    arm.servo_twist(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.05)
+    n = len(control.servo_q)
+    inject(receive)  # type: ignore[operator]
+    run(arm, clock, 0.05)
+    fault = arm.fault()
+    assert fault is not None and reason in fault.reason
+    assert arm.motion_state() is MotionState.FAULT
+    assert len(control.servo_q) <= n + 1  # at most the setpoint of the cycle in flight
+    if reason == "lost link":  # nothing to command: the controller's watchdog stops it
+        assert "servoStop" not in control.calls
+    else:
+        assert control.calls[:2] == ["servoStop", "stopJ"]
+
+
+def test_stale_data_is_detected_from_the_timestamp() -> None:
+    arm, _, receive, clock = make_arm(stale_timeout=0.05)
+    run(arm, clock, 0.02)
+    receive.advance = False
+    deadline = time.monotonic() + 5.0
+    while arm.fault() is None and time.monotonic() < deadline:
+        clock.t += DT
+        arm.servo_cycle()
+        time.sleep(0.002)
+    fault = arm.fault()
+    assert fault is not None and fault.reason.startswith("stale data")
+    assert fault.evidence["stale_for"] > 0.05
+
+
+def test_rejected_and_slow_servo_commands() -> None:
+    arm, control, _, clock = make_arm()
+    control.accept = False
+    run(arm, clock, 0.01)
+    fault = arm.fault()
+    assert fault is not None and "servoJ rejected" in fault.reason
+    arm2, control2, _, clock2 = make_arm(command_timeout=0.02)
+    control2.servo_delay = 0.05
+    run(arm2, clock2, 0.004)
+    fault = arm2.fault()
+    assert fault is not None and fault.reason.startswith("command timeout: servoJ took")
+    assert fault.evidence["limit"] == 0.02
+
+
+def test_wrench_is_reported_in_the_tool_frame() -> None:
+    base = Pose(rotation_about([0, 0, 1], 0.7), np.array([0.1, 0.2, 0.0]))
+    arm, _, receive, clock = make_arm(base_pose_world=base)
+    f_base = np.array([3.0, -4.0, 5.0, 0.1, 0.2, -0.3])
+    receive.force_base = f_base
+    run(arm, clock, 0.01)
+    R_world_tool = arm.tool_pose().rotation
+    R_base_tool = base.rotation.T @ R_world_tool
+    w = arm.wrench_tool()
+    assert np.allclose(R_base_tool @ w[:3], f_base[:3])
+    assert np.allclose(R_base_tool @ w[3:], f_base[3:])
+    # The tool pose is in the world frame: the base calibration applies.
+    plain = DiffIK(build_pinocchio_model(pose_tool0_tcp=Pose.from_translation([0, 0, 0.15])))
+    assert np.allclose(arm.tool_pose().matrix(), (base @ plain.fk(Q_HOME)).matrix())
+
+
+def test_close_stops_the_script_only_over_a_live_link() -> None:
+    arm, control, _, _ = make_arm()
+    arm.close()
+    assert control.calls[-2:] == ["stopScript", "disconnect"]
+    arm.close()  # twice is fine
+    arm2, control2, receive2, clock2 = make_arm()
+    receive2.connected = False
+    run(arm2, clock2, 0.01)
+    arm2.close()
+    assert "stopScript" not in control2.calls and control2.calls[-1] == "disconnect"
