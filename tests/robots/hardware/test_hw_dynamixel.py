@@ -1,0 +1,136 @@
+"""Chopstick hinge: the real dynamixel_sdk against an X-series emulator on a pty."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from bt_cable.robots.hardware.dynamixel_emulator import (
+    DynamixelEmulator,
+    add_stuffing,
+    crc16,
+    remove_stuffing,
+)
+from bt_cable.robots.hardware.dynamixel_hinge import (
+    ADDR_PROFILE_VELOCITY,
+    ADDR_TORQUE_ENABLE,
+    GOAL_POSITION_ADDR,
+    DynamixelError,
+    DynamixelHinge,
+    HingeConfig,
+    speed_to_profile,
+)
+
+TICK = 2 * math.pi / 4096  # [rad]
+
+
+def _wait_until(predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return predicate()
+
+
+@pytest.fixture
+def emulator() -> Iterator[DynamixelEmulator]:
+    with DynamixelEmulator(dxl_id=3, initial_position=1000) as emu:
+        yield emu
+
+
+@pytest.fixture
+def hinge(emulator: DynamixelEmulator) -> Iterator[DynamixelHinge]:
+    config = HingeConfig(port=emulator.port_name, baudrate=57600, dxl_id=3,
+                         zero_position=1000, direction=1, max_angle=math.pi / 2)
+    tool = DynamixelHinge(config)
+    tool.connect()
+    yield tool
+    tool.close()
+
+
+def test_crc_matches_the_sdk() -> None:
+    from dynamixel_sdk import PacketHandler
+
+    handler = PacketHandler(2.0)
+    packet = bytes([0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x07, 0x00, 0x02, 0x84, 0x00, 0x04, 0x00])
+    assert crc16(packet) == handler.updateCRC(0, list(packet), len(packet))
+    assert crc16(packet) == 0x151D  # the e-manual example READ packet ends 1D 15
+    raw = b"\x03\xff\xff\xfd\x10"
+    assert remove_stuffing(add_stuffing(raw)) == raw and add_stuffing(raw) != raw
+
+
+def test_calibration_maps_angle_to_ticks_both_directions() -> None:
+    up = HingeConfig(port="/dev/null", zero_position=1000, direction=1)
+    down = HingeConfig(port="/dev/null", zero_position=3000, direction=-1)
+    assert up.angle_to_ticks(math.pi / 2) == 2024 and down.angle_to_ticks(math.pi / 2) == 1976
+    for cfg in (up, down):
+        assert cfg.ticks_to_angle(cfg.angle_to_ticks(0.7)) == pytest.approx(0.7, abs=TICK)
+    with pytest.raises(DynamixelError, match=r"outside the servo.s 0\.\.4095"):
+        HingeConfig(port="/dev/null", zero_position=100, direction=-1)
+    assert speed_to_profile(2 * math.pi) == round(60 / 0.229)
+    assert speed_to_profile(1e-6) == 1
+
+
+def test_connect_enables_torque(emulator: DynamixelEmulator, hinge: DynamixelHinge) -> None:
+    assert emulator.read_field(ADDR_TORQUE_ENABLE) == 1
+    assert hinge.model_number == 1020
+    assert hinge.opening() == pytest.approx(0.0)
+    assert hinge.fault() is None
+
+
+def test_goal_moves_present_position_over_time(emulator: DynamixelEmulator,
+                                               hinge: DynamixelHinge) -> None:
+    hinge.set_opening(math.radians(60), speed=0.5)
+    assert hinge.target_opening() == pytest.approx(math.radians(60))
+    assert emulator.read_field(GOAL_POSITION_ADDR) == 1000 + round(4096 / 6)
+    assert emulator.read_field(ADDR_PROFILE_VELOCITY) == speed_to_profile(0.5)
+    first = hinge.opening()
+    assert first < math.radians(59)  # 0.5 rad/s: about 2 s to get there
+    assert _wait_until(lambda: hinge.opening() > first + 0.05)  # moving, not jumping
+    assert _wait_until(lambda: abs(hinge.opening() - math.radians(60)) <= TICK)
+    assert _wait_until(lambda: not hinge.is_moving())
+    hinge.set_opening(0.0, speed=3.0)
+    assert _wait_until(lambda: abs(hinge.opening()) <= TICK)
+
+
+def test_out_of_range_commands_are_errors(hinge: DynamixelHinge) -> None:
+    with pytest.raises(DynamixelError, match=r"opening must be in \[0.000, 1.571\] rad"):
+        hinge.set_opening(2.0, speed=1.0)
+    with pytest.raises(DynamixelError, match="opening speed"):
+        hinge.set_opening(0.5, speed=0.0)
+
+
+def test_hardware_error_is_a_fault(emulator: DynamixelEmulator, hinge: DynamixelHinge) -> None:
+    emulator.set_hardware_error(1 << 5)
+    fault = hinge.fault()
+    assert fault is not None and "overload" in fault.reason
+    assert fault.evidence["hardware_error"] == 32.0
+    assert emulator.read_field(ADDR_TORQUE_ENABLE) == 0
+
+
+def test_no_reply_is_a_timeout_fault(emulator: DynamixelEmulator,
+                                     hinge: DynamixelHinge) -> None:
+    hinge.set_opening(0.3, speed=1.0)
+    last = hinge.opening()
+    emulator.silent = True
+    assert hinge.opening() == last  # the last measurement, no exception
+    fault = hinge.fault()
+    assert fault is not None and "timeout" in fault.reason.lower()
+    assert emulator.port_name in fault.reason and "#3" in fault.reason
+    emulator.silent = False
+    assert hinge.fault() is fault  # latched until connect()
+    hinge.connect()
+    assert hinge.fault() is None
+
+
+def test_wrong_id_or_port_is_an_error(emulator: DynamixelEmulator) -> None:
+    tool = DynamixelHinge(HingeConfig(port=emulator.port_name, baudrate=57600, dxl_id=9,
+                                      max_comm_failures=1))
+    with pytest.raises(DynamixelError, match="no Dynamixel answers as ID 9"):
+        tool.connect()
+    with pytest.raises(DynamixelError, match="cannot open the hinge servo port"):
+        DynamixelHinge(HingeConfig(port="/dev/does-not-exist")).connect()
