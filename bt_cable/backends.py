@@ -14,7 +14,7 @@ from bt_cable.robots.interface import Cell
 #: Backend name -> "module:function" of its factory, imported only when selected.
 BACKENDS: dict[str, str] = {
     "sim": "bt_cable.sim.backend:create_backend",
-    "hardware": "bt_cable.hardware.backend:create_backend",
+    "hardware": "bt_cable.robots.hardware.backend:create_backend",
 }
 
 PORT_STATES = ("empty", "occupied")

@@ -70,6 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="segments per cable")
     scene.add_argument("--port-state", choices=PORT_STATES, help="target port empty or occupied")
     scene.add_argument("--env-class", choices=ENV_CLASSES, help="clutter class")
+    scene.add_argument("--cell", type=Path, metavar="FILE",
+                       help="hardware cell configuration (YAML, see examples/cell.yaml), for "
+                            "--backend hardware and --dry-run")
+    scene.add_argument("--dry-run", action="store_true",
+                       help="tick the tree in sim under the --cell file's geometry and safety "
+                            "limits, checking every command; exit 1 if any would be refused")
     run = parser.add_argument_group("run")
     run.add_argument("--out", type=Path, metavar="DIR",
                      help="run folder (default runs/<UTC time>-<tree>-seed<N>)")
@@ -156,6 +162,9 @@ def _dispatch(args: argparse.Namespace) -> int:
     overrides = dict(parse_set_option(text) for text in args.set)
     if args.check:
         return _check(args.trees, overrides)
+    bad_cell = _check_cell_options(args)
+    if bad_cell is not None:
+        return bad_cell
     statuses = [_run_one(Path(tree), args, overrides, len(args.trees) > 1)
                 for tree in args.trees]
     return max(statuses)
@@ -176,6 +185,56 @@ def _check(trees: Sequence[str], overrides: dict[str, str]) -> int:
     return status
 
 
+def _check_cell_options(args: argparse.Namespace) -> int | None:
+    """Validate --cell / --dry-run and the cell file before anything runs.
+
+    Returns:
+        EXIT_USAGE after printing each located problem of the cell file, else None.
+    """
+    if args.dry_run and args.cell is None:
+        raise UsageError("--dry-run needs the hardware cell configuration: --cell FILE")
+    if args.dry_run and args.backend not in ("sim", "hardware"):
+        raise UsageError(f"--dry-run runs the hardware configuration in sim; --backend "
+                         f"{args.backend} cannot be combined with it")
+    if args.cell is not None and not args.dry_run and args.backend != "hardware":
+        raise UsageError("--cell is for --backend hardware (or --dry-run)")
+    if args.cell is not None:
+        from bt_cable.robots.hardware.config import CellConfigError, load_cell_config
+
+        try:
+            load_cell_config(args.cell)
+        except CellConfigError as exc:
+            for diagnostic in exc.diagnostics:
+                print(f"{PROG}: error: {diagnostic}", file=sys.stderr)
+            return EXIT_USAGE
+    if args.dry_run:
+        args.backend = "hardware"
+    return None
+
+
+def _cell_extra(args: argparse.Namespace) -> dict[str, Any]:
+    if args.cell is None:
+        return {}
+    extra: dict[str, Any] = {"cell_config": str(args.cell)}
+    if args.dry_run:
+        extra["dry_run"] = True
+    return extra
+
+
+def _dry_run_report(cell: Cell, stream: TextIO) -> int:
+    """Print the dry run's violations and notes; the number of violations."""
+    report = cell.describe().get("dry_run", {})
+    violations = report.get("violations", [])
+    for note in report.get("notes", []):
+        print(f"dry run: note: {note}", file=stream)
+    for v in violations:
+        print(f"dry run: violation at {v['time']:.2f} s: {v['message']}", file=stream)
+    verdict = (f"{len(violations)} command(s) would be refused by the real cell"
+               if violations else "every command stayed inside the safety envelope")
+    print(f"dry run: {verdict}", file=stream, flush=True)
+    return len(violations)
+
+
 def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
              several: bool) -> int:
     from bt_cable.language.builder import build_tree
@@ -188,7 +247,7 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
     options = BackendOptions(
         seed=args.seed, scene=args.scene, cables=args.cables, segments=args.segments,
         port_state=args.port_state, env_class=args.env_class, rate_hz=args.tick_rate,
-        out_dir=out,
+        out_dir=out, extra=_cell_extra(args),
     )
     metadata: dict[str, Any] = {
         "tree_file": str(tree), "tree_name": spec.name, "tree_doc": spec.doc,
@@ -199,7 +258,9 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
         "autonomy": args.autonomy or spec.autonomy,
     }
     folder = RunFolder(out, snapshots=args.snapshots, metadata=metadata, title=spec.name)
-    print(f"{PROG}: running {tree} on {args.backend} (seed {args.seed}) -> {out}", flush=True)
+    where = ("sim under the hardware cell's safety envelope (dry run)" if args.dry_run
+             else args.backend)
+    print(f"{PROG}: running {tree} on {where} (seed {args.seed}) -> {out}", flush=True)
     try:
         cell = factory(options)
     except BtCableError as exc:
@@ -228,6 +289,8 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
             print(f"{PROG}: warning: closing the backend: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
     _summary(record, folder, sys.stdout, debug=args.debug, trial=trial)
+    if args.dry_run and _dry_run_report(cell, sys.stdout):
+        return EXIT_FAILED
     return EXIT_OK if record.ok else EXIT_FAILED
 
 

@@ -29,7 +29,7 @@ TABLE = {
 
 def test_registry_names_the_real_backends() -> None:
     assert BACKENDS["sim"] == "bt_cable.sim.backend:create_backend"
-    assert BACKENDS["hardware"] == "bt_cable.hardware.backend:create_backend"
+    assert BACKENDS["hardware"] == "bt_cable.robots.hardware.backend:create_backend"
     assert backend_names() == ["hardware", "sim"]
 
 
