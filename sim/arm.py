@@ -153,10 +153,16 @@ class SimArm(Arm):
         data: Its state.
         names: Element names of this arm (from the scene spec).
         solver: QP solver of the IK.
+        cable_abort_force: Stop with a fault when the cables press on the tool with more
+            than this [N] (the sum of the contact force magnitudes) for
+            `cable_abort_time` [s]: cables caught on the tool, where the paper's operator
+            aborted the insertion (VI-D). 0 disables the watch.
+        cable_abort_time: See `cable_abort_force` [s].
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, names: ArmNames,
-                 solver: str = "daqp") -> None:
+                 solver: str = "daqp", cable_abort_force: float = 0.0,
+                 cable_abort_time: float = 0.5) -> None:
         self.name = names.prefix.rstrip("_")
         self._model = model
         self._data = data
@@ -171,6 +177,10 @@ class SimArm(Arm):
         self._is_tool_geom[1:] = np.isin(model.geom_bodyid, self._tool_bodies)
         self._f6 = np.zeros(6)
         self._wrench_cache: tuple[float, Array] | None = None
+        self._cable_load = 0.0
+        self._cable_abort = (float(cable_abort_force), float(cable_abort_time))
+        self._cable_since: float | None = None
+        self._cable_peak = 0.0
         pose_world_flange = self._site_pose(model.site(names.flange_site).id)
         pose_flange_tcp = pose_world_flange.inverse() @ self._site_pose(self._tcp_site)
         pin_model = build_pinocchio_model(pose_world_base=names.base_pose_world,
@@ -289,6 +299,7 @@ class SimArm(Arm):
         pose = self.tool_pose()
         force = np.zeros(3)
         torque = np.zeros(3)
+        cable_load = 0.0
         ncon = d.ncon
         if ncon:
             geoms = d.contact.geom[:ncon]
@@ -302,6 +313,8 @@ class SimArm(Arm):
                 f_world = frame.T @ f6[:3]  # the force geom1 exerts on geom2
                 if g1_tool[i]:
                     f_world = -f_world
+                if geoms[i, 1 if g1_tool[i] else 0] < 0:  # the other side is a cable (flex)
+                    cable_load += float(np.linalg.norm(f_world))
                 force += f_world
                 r = d.contact.pos[i] - pose.translation
                 torque += (r[1] * f_world[2] - r[2] * f_world[1],
@@ -310,7 +323,13 @@ class SimArm(Arm):
         rt = pose.rotation.T
         wrench = np.concatenate([rt @ force, rt @ torque])
         self._wrench_cache = (now, wrench)  # the state changes only when time advances
+        self._cable_load = cable_load
         return wrench.copy()
+
+    def cable_load(self) -> float:
+        """Sum of the magnitudes of the cable contact forces on the tool now [N]."""
+        self.wrench_tool()  # computes it with the wrench, once per time step
+        return self._cable_load
 
     def stop(self) -> None:
         self._q_hold = self.joint_positions()
@@ -331,6 +350,23 @@ class SimArm(Arm):
             self._fault = Fault("protective stop: wrist force limit exceeded",
                                 {"force": force, "limit": PROTECTIVE_STOP_FORCE,
                                  "time": float(self._data.time)})
+            self.stop()
+            return
+        limit, hold = self._cable_abort
+        if limit <= 0.0:
+            return
+        now, load = float(self._data.time), self.cable_load()
+        if load <= limit:
+            self._cable_since = None
+            return
+        if self._cable_since is None:
+            self._cable_since, self._cable_peak = now, load
+        self._cable_peak = max(self._cable_peak, load)
+        if now - self._cable_since >= hold:
+            self._fault = Fault(
+                "cables caught on the tool: aborted",
+                {"cable_force": load, "peak_cable_force": self._cable_peak, "limit": limit,
+                 "held": now - self._cable_since, "time": now})
             self.stop()
 
     # -- control ------------------------------------------------------------------------

@@ -51,6 +51,12 @@ class SimSettings:
             holding them aside would (paper VI-D, "Neighbours, Cables Clear"): no geom of
             the gripper arm or its tool touches a cable; everything else collides as
             before.
+        cable_abort_force: The gripper arm stops with a fault ("cables caught on the
+            tool") when cables press on its tool with more than this [N], summed over the
+            contacts, for `cable_abort_time` [s]: where the paper's operator aborted an
+            insertion because cables entangled with the transceiver and the gripper
+            (VI-D). 0 disables it. The chopstick, whose job is to push cables, has none.
+        cable_abort_time: See `cable_abort_force` [s].
         camera_width: Wrist camera image width [px].
         camera_height: Wrist camera image height [px].
         ik_solver: QP solver of the arms' differential IK.
@@ -59,6 +65,8 @@ class SimSettings:
     settle_time: float = 1.5
     port_noise: float = 0.002
     cable_contact: bool = True
+    cable_abort_force: float = 5.0
+    cable_abort_time: float = 0.5
     camera_width: int = 320
     camera_height: int = 240
     ik_solver: str = "daqp"
@@ -71,8 +79,10 @@ class SimSettings:
             raise BackendError(f"sim backend: unknown option(s) {', '.join(unknown)}; "
                                f"known: {', '.join(sorted(known))}")
         settings = SimSettings(**extra)
-        if settings.settle_time < 0 or settings.port_noise < 0:
-            raise BackendError("sim backend: settle_time and port_noise must be >= 0")
+        if min(settings.settle_time, settings.port_noise, settings.cable_abort_force,
+               settings.cable_abort_time) < 0:
+            raise BackendError("sim backend: settle_time, port_noise, cable_abort_force and "
+                               "cable_abort_time must be >= 0")
         return settings
 
 
@@ -120,7 +130,9 @@ class SimCell(Cell, ClearanceProbe):
         self.settings = settings
         self.clock = SimClock(data)
         self.chopstick_arm = SimArm(model, data, spec.chopstick, solver=settings.ik_solver)
-        self.gripper_arm = SimArm(model, data, spec.gripper, solver=settings.ik_solver)
+        self.gripper_arm = SimArm(model, data, spec.gripper, solver=settings.ik_solver,
+                                  cable_abort_force=settings.cable_abort_force,
+                                  cable_abort_time=settings.cable_abort_time)
         self.chopstick = SimChopstick(model, data, spec.chopstick.tool_actuator,
                                       spec.chopstick.tool_joints[0])
         self.gripper = SimGripper(model, data, spec.gripper.tool_actuator,

@@ -10,11 +10,14 @@ params:
   clearance.threshold: 1 %
   clearance.width: 3 cm
   clearance.height: 1.5 cm
-  transceiver.depth: 4 cm
+  transceiver.depth: 5.1 cm
 root:
   sequence:
     name: FullTask
     children:
+      # Two steps: a joint-space swing straight to 15 cm brings the long fingers'
+      # transceiver past the rack post; from 30 cm out it stays clear.
+      - ViewPort: {name: LookFromAfar, distance: 30 cm}
       - ViewPort: {name: LookAtPort, distance: 15 cm}
       - fallback:
           name: Declutter
@@ -90,14 +93,17 @@ root:
       - sequence:
           name: InsertTransceiverFSM
           children:
-            # Approach 2 mm above the nominal opening (port +y is down) so the face is met
-            # for sure; the spiral (radius 4 mm) comes back over it and the calibration error.
-            - MoveToPreInsert: {standoff: 2 cm, vertical: -2 mm}
-            - Approach: {speed: 5 mm/s, contact_force: 5 N, max_travel: 4 cm}
-            - Search: {pattern: spiral, step: 0.5 mm, radius: 4 mm, speed: 3 mm/s,
-                       press_force: 5 N, drop_ratio: 30 %}
+            # From above the port (where LookAtPort left it, the tip over the chassis):
+            # out in front of the face, down onto the axis, then the force-guided states. The believed port is off by the
+            # calibration error (sim: port_noise); the spiral covers 6 mm around it.
+            - MoveToPreInsert: {name: MoveOverPort, standoff: 2.5 cm, vertical: -5 cm}
+            - MoveToPreInsert: {standoff: 2.5 cm, speed: 3 cm/s}
+            - Approach: {speed: 5 mm/s, contact_force: 3 N, max_travel: 4 cm}
+            - Search: {pattern: spiral, step: 1 mm, radius: 6 mm, speed: 5 mm/s,
+                       press_force: 4 N, drop_ratio: 30 %}
             - Align: {direction: down_left, lateral_force: 3 N}
-            - InsertTransceiver: {depth: "${transceiver.depth}", speed: 5 mm/s, jam_force: 20 N}
+            - InsertTransceiver: {depth: "${transceiver.depth}", speed: 5 mm/s, jam_force: 20 N,
+                            seat_window: 3 mm}
             - ReleaseTransceiver
             - RetractGripper: {distance: 8 cm}
       - sequence:

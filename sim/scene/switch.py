@@ -2,7 +2,10 @@
 
 Dimensions (metres). Chassis: 1U (44 mm incl. clearance, 43.6 mm body), 440 mm wide
 between the rack ears, 406 mm deep (datasheet 19 x 1.75 x 16 in). QSFP cage opening
-18.75 mm x 8.6 mm (SFF-8436 cage aperture class); the QSFP module 18.35 x 8.5 x 72.4 mm.
+18.75 mm x 8.6 mm (SFF-8436 cage aperture class); the QSFP module 18.35 x 8.5 x 72.4 mm,
+so a centred module has 0.2 mm of side and 0.05 mm of top/bottom clearance. Each cage
+mouth has a 45-degree lead-in chamfer of `LEAD_IN` on all four walls, which guides a
+module that arrives within about the chamfer size of the axis.
 The 2 x 16 stacked port pitch (21.5 mm horizontal, 13.0 mm vertical between row centres)
 is a plausible value for ganged, stacked QSFP cages, not a number read from a datasheet.
 
@@ -49,6 +52,8 @@ PORT_HEIGHT = 0.0086
 """Cage opening height (port y) [m]."""
 PORT_DEPTH = 0.0524
 """Depth of the recess from the face to the end stop [m] (a seated module's inside length)."""
+LEAD_IN = 0.0008
+"""Size of the 45-degree lead-in chamfer at the cage mouth, on every wall [m]."""
 
 CHASSIS_WIDTH = 0.440
 """Chassis width between the rack ears [m]."""
@@ -198,25 +203,65 @@ _CONNECTOR_RGBA = "0.25 0.45 0.75 1"
 _TAB_RGBA = "0.85 0.55 0.15 1"
 
 
+_Q45_Z = (0.9238795325112867, 0.0, 0.0, 0.3826834323650898)
+"""Quaternion of a 45-degree turn about the switch z axis."""
+_Q45_Y = (0.9238795325112867, 0.0, 0.3826834323650898, 0.0)
+"""Quaternion of a 45-degree turn about the switch y axis."""
+
+
 def _port_geoms(port: Port) -> list[str]:
-    """Four thin walls around the opening (the cage), in the switch frame."""
+    """The cage: four thin walls around the opening with a lead-in chamfer, switch frame.
+
+    Each wall is a box from `LEAD_IN` behind the face to the end stop, a box filling the
+    wall's outer part in front of it, and a square prism turned 45 degrees whose face
+    is the chamfer: from the face plane `LEAD_IN` outside the opening to the wall's
+    inner face `LEAD_IN` deep. The prism stays inside the wall (it never stands out of
+    the face or into the opening).
+    """
     c = _port_center_switch(port.row, port.col)
     t_side = 0.5 * (PORT_PITCH_X - PORT_WIDTH)
     t_tb = 0.5 * (PORT_PITCH_Y - PORT_HEIGHT)
-    hx = 0.5 * PORT_DEPTH
+    e = LEAD_IN
+    hx = 0.5 * (PORT_DEPTH - e)
+    xc = e + hx
     w, h = PORT_WIDTH, PORT_HEIGHT
+    half_tb_span = 0.5 * w + t_side
     walls = {
-        "top": (np.array([hx, 0.0, 0.5 * h + 0.5 * t_tb]), np.array([hx, 0.5 * w + t_side,
-                                                                      0.5 * t_tb])),
-        "bottom": (np.array([hx, 0.0, -0.5 * h - 0.5 * t_tb]),
-                   np.array([hx, 0.5 * w + t_side, 0.5 * t_tb])),
-        "left": (np.array([hx, 0.5 * w + 0.5 * t_side, 0.0]), np.array([hx, 0.5 * t_side,
-                                                                         0.5 * h])),
-        "right": (np.array([hx, -0.5 * w - 0.5 * t_side, 0.0]),
+        "top": (np.array([xc, 0.0, 0.5 * h + 0.5 * t_tb]),
+                np.array([hx, half_tb_span, 0.5 * t_tb])),
+        "bottom": (np.array([xc, 0.0, -0.5 * h - 0.5 * t_tb]),
+                   np.array([hx, half_tb_span, 0.5 * t_tb])),
+        "left": (np.array([xc, 0.5 * w + 0.5 * t_side, 0.0]),
+                 np.array([hx, 0.5 * t_side, 0.5 * h])),
+        "right": (np.array([xc, -0.5 * w - 0.5 * t_side, 0.0]),
                   np.array([hx, 0.5 * t_side, 0.5 * h])),
     }
-    return [_box(f"{port.name}_wall_{k}", c + off, half, _CAGE_RGBA)
-            for k, (off, half) in walls.items()]
+    out = [_box(f"{port.name}_wall_{k}", c + off, half, _CAGE_RGBA)
+           for k, (off, half) in walls.items()]
+    he = 0.5 * e
+    r = e / np.sqrt(2.0)  # half side of the chamfer prism
+    front = {  # the wall's outer part in front of the main box: beyond the chamfer
+        "top": (np.array([he, 0.0, 0.5 * h + 0.5 * (e + t_tb)]),
+                np.array([he, half_tb_span, 0.5 * (t_tb - e)])),
+        "bottom": (np.array([he, 0.0, -0.5 * h - 0.5 * (e + t_tb)]),
+                   np.array([he, half_tb_span, 0.5 * (t_tb - e)])),
+        "left": (np.array([he, 0.5 * w + 0.5 * (e + t_side), 0.0]),
+                 np.array([he, 0.5 * (t_side - e), 0.5 * h])),
+        "right": (np.array([he, -0.5 * w - 0.5 * (e + t_side), 0.0]),
+                  np.array([he, 0.5 * (t_side - e), 0.5 * h])),
+    }
+    out += [_box(f"{port.name}_wall_{k}_front", c + off, half, _CAGE_RGBA)
+            for k, (off, half) in front.items()]
+    chamfers = {
+        "top": (np.array([e, 0.0, 0.5 * h + e]), np.array([r, 0.5 * w, r]), _Q45_Y),
+        "bottom": (np.array([e, 0.0, -0.5 * h - e]), np.array([r, 0.5 * w, r]), _Q45_Y),
+        "left": (np.array([e, 0.5 * w + e, 0.0]), np.array([r, r, 0.5 * h]), _Q45_Z),
+        "right": (np.array([e, -0.5 * w - e, 0.0]), np.array([r, r, 0.5 * h]), _Q45_Z),
+    }
+    out += [_box(f"{port.name}_lead_in_{k}", c + off, half, _CAGE_RGBA,
+                 f' quat="{vec(np.array(q))}"')
+            for k, (off, half, q) in chamfers.items()]
+    return out
 
 
 def _chassis_geoms() -> list[str]:

@@ -12,7 +12,15 @@ the cranks turn, so the prong separation is the same along their whole length
 `ctrl` is the opening angle [rad].
 
 Gripper: two finger slides coupled by an equality; a position actuator on the fixed
-tendon `<prefix>gripper_width` (the finger separation [m], 0..0.085). The QSFP module is
+tendon `<prefix>gripper_width` (the finger separation [m]; the 2F-85's actuator, 0..0.085,
+with the custom fingers' stroke limited to `FINGER_OPEN_WIDTH`). The customized
+fingers (paper VI-A: "customized Robotiq 2F-85") are long and slim: they close along the
+tool y axis (port y: up/down) on the module's top and bottom faces near its rear end,
+stay narrower than the module along x, and keep the gripper body `FINGER_REACH` behind
+the module, so that a module seated in a port between populated neighbours (21.5 mm
+pitch, connectors, boots and pull tabs standing about 6-7 cm out of the face) meets
+neither the neighbours nor their cables with the fingers or the body; the body sits above
+the finger axis (`GRIPPER_BODY_BOTTOM`). The QSFP module is
 a rigid child of the gripper body between the pads (release/hand-over is not modelled).
 """
 
@@ -45,15 +53,41 @@ MAX_OPENING = float(np.pi / 2)
 
 GRIPPER_STROKE = 0.085
 """Largest finger separation [m] (Robotiq 2F-85)."""
-XCVR_HELD_Z = 0.125
+GRIPPER_BODY_Z = 0.1
+"""Front face of the gripper body (where the fingers start) above the flange [m]."""
+FINGER_REACH = 0.065
+"""Distance from the gripper body's front face to the held module's rear end [m]."""
+XCVR_HELD_Z = GRIPPER_BODY_Z + FINGER_REACH
 """Rear end of the held QSFP module above the flange [m]."""
+PAD_LENGTH = 0.015
+"""Length of the module's rear end held between the pads, along the tool axis [m]."""
+PAD_THICKNESS = 0.002
+"""Finger pad thickness across the module (tool y) [m]."""
+FINGER_HALF_WIDTH = 0.007
+"""Half the finger width along tool x [m] (narrower than the module)."""
+XCVR_FRICTION = 0.3
+"""Sliding friction of the held module's metal shell on anything (its geom has contact
+priority, so this coefficient wins over the scenery's default 1)."""
+FINGER_OPEN_WIDTH = XCVR_HEIGHT + 0.0035
+"""Finger separation when open [m]: the custom fingers' stroke ends 1.75 mm off the
+module on each side, so that an opening finger stays clear of the neighbour below."""
+GRIPPER_BODY_BOTTOM = 0.004
+"""Lowest point (largest tool y) of the gripper body [m]: the body is mounted above the
+finger axis, so that it passes over the cables that cross in front of the port below
+its axis once the module is seated."""
 GRIPPER_TCP_Z = XCVR_HELD_Z + XCVR_LENGTH
 """TCP (leading end of the held module) along the tool axis from the flange [m]."""
 
 CAMERA_FOVY_DEG = 58.0
 """Vertical field of view of the wrist camera [deg] (RealSense D405 class, 87 x 58 deg)."""
-CAMERA_OFFSET = (0.0, -0.07, 0.06)
-"""Camera position in the flange frame [m]: above (tool -y) the gripper, looking along +z."""
+CAMERA_OFFSET = (0.0, 0.07, 0.06)
+"""Camera position in the flange frame [m]: below (tool +y) the gripper, looking along +z.
+
+Below, so that when the camera looks into the port the gripper is above the port axis,
+where nothing stands out of the face over a top-row port, and comes down onto the axis
+from there (rather than from below, through the bottom row's connectors, tabs and
+cables).
+"""
 
 
 @dataclass(frozen=True)
@@ -162,16 +196,25 @@ def chopstick_mjcf(prefix: str) -> ToolMjcf:
 
 
 def _finger(p: str, side: str, sign: float) -> str:
-    """One finger: slide along sign*x; its pad's inner face is at x = sign*q."""
+    """One finger: slides along sign*y; its pad's inner face is at y = sign*q.
+
+    A slim bar from the gripper body's front face to the pad; the pad covers the rear
+    `PAD_LENGTH` of the held module.
+    """
     name = f"{p}finger_{side}"
-    return f"""<body name="{name}" pos="0 0 0.1">
-<joint name="{name}_joint" type="slide" axis="{num(sign)} 0 0" range="0 {num(GRIPPER_STROKE / 2)}"
+    t = PAD_THICKNESS
+    bar_half = 0.5 * (XCVR_HELD_Z - GRIPPER_BODY_Z)
+    pad_z = XCVR_HELD_Z - GRIPPER_BODY_Z + 0.5 * PAD_LENGTH
+    w = FINGER_HALF_WIDTH
+    stroke = 0.5 * FINGER_OPEN_WIDTH
+    return f"""<body name="{name}" pos="0 0 {num(GRIPPER_BODY_Z)}">
+<joint name="{name}_joint" type="slide" axis="0 {num(sign)} 0" range="0 {num(stroke)}"
  armature="0.01" damping="5"/>
-<inertial pos="{num(sign * 0.012)} 0 0.02" mass="0.08" diaginertia="2e-5 2e-5 1e-5"/>
-<geom name="{name}_link" type="box" pos="{num(sign * 0.016)} 0 0.0155" size="0.008 0.011 0.0115"
- rgba="0.2 0.2 0.22 1" {TOOL_CONTACT}/>
-<geom name="{name}_pad" type="box" pos="{num(sign * 0.004)} 0 0.0345" size="0.004 0.011 0.0075"
- rgba="0.1 0.1 0.1 1" friction="1.0" {TOOL_CONTACT}/>
+<inertial pos="0 {num(sign * 0.5 * t)} {num(bar_half)}" mass="0.05" diaginertia="2e-5 2e-5 1e-6"/>
+<geom name="{name}_link" type="box" pos="0 {num(sign * 0.5 * t)} {num(bar_half)}"
+ size="{vec([w, 0.5 * t, bar_half])}" rgba="0.2 0.2 0.22 1" {TOOL_CONTACT}/>
+<geom name="{name}_pad" type="box" pos="0 {num(sign * 0.5 * t)} {num(pad_z)}"
+ size="{vec([w, 0.5 * t, 0.5 * PAD_LENGTH])}" rgba="0.1 0.1 0.1 1" friction="1.0" {TOOL_CONTACT}/>
 </body>"""
 
 
@@ -185,7 +228,9 @@ def gripper_mjcf(prefix: str) -> ToolMjcf:
 <inertial pos="0 0 0.05" mass="0.9" diaginertia="1.5e-3 1.5e-3 8e-4"/>
 <geom name="{p}gripper_coupling" type="cylinder" fromto="0 0 0 0 0 0.012" size="0.0375"
  rgba="0.2 0.2 0.22 1" {TOOL_CONTACT}/>
-<geom name="{p}gripper_base" type="box" pos="0 0 0.056" size="0.045 0.02 0.044"
+<geom name="{p}gripper_base" type="box"
+ pos="0 {num(GRIPPER_BODY_BOTTOM - 0.045)} {num(0.5 * (0.012 + GRIPPER_BODY_Z))}"
+ size="0.02 0.045 {num(0.5 * (GRIPPER_BODY_Z - 0.012))}"
  rgba="0.25 0.25 0.28 1" {TOOL_CONTACT}/>
 <geom name="{p}camera_housing" type="box" pos="{vec([cx, cy, cz - 0.012])}"
  size="0.021 0.021 0.0115" rgba="0.3 0.3 0.32 1" {TOOL_CONTACT}/>
@@ -197,7 +242,8 @@ def gripper_mjcf(prefix: str) -> ToolMjcf:
 <body name="{p}xcvr" pos="0 0 {num(XCVR_HELD_Z)}">
 <inertial pos="0 0 {num(hz)}" mass="0.02" diaginertia="9e-6 9e-6 1e-6"/>
 <geom name="{p}xcvr_module" type="box" pos="0 0 {num(hz)}" size="{vec([hx, hy, hz])}"
- rgba="0.72 0.73 0.75 1" {TOOL_CONTACT}/>
+ rgba="0.72 0.73 0.75 1" priority="1" friction="{num(XCVR_FRICTION)} 0.005 0.0001"
+ {TOOL_CONTACT}/>
 </body>
 </body>"""
     left, right = f"{p}finger_left_joint", f"{p}finger_right_joint"
@@ -206,7 +252,7 @@ def gripper_mjcf(prefix: str) -> ToolMjcf:
     equality = (f'<joint name="{p}gripper_mirror" joint1="{left}" joint2="{right}" '
                 'polycoef="0 1 0 0 0" solref="0.008 1"/>')
     actuator = (f'<position name="{p}gripper" tendon="{p}gripper_width" kp="2000" kv="40" '
-                f'ctrlrange="0 {num(GRIPPER_STROKE)}" forcerange="-60 60"/>')
+                f'ctrlrange="0 {num(FINGER_OPEN_WIDTH)}" forcerange="-60 60"/>')
     contact = (f'<exclude body1="{p}gripper" body2="{p}finger_left"/>\n'
                f'<exclude body1="{p}gripper" body2="{p}finger_right"/>')
     return ToolMjcf(body=body, actuator=actuator, equality=equality, tendon=tendon,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import py_trees
 import pytest
@@ -37,7 +39,8 @@ def test_approach_stops_at_the_contact_force(cell: FakeCell, make) -> None:
     assert run_leaf(leaf, cell) == Status.SUCCESS
     ev = leaf.outcome.evidence
     assert -ev["force_z"] >= 5.0
-    assert ev["contact_travel"] == pytest.approx(0.011, abs=1e-4)  # 1 cm + 5 N / k
+    # 1 cm + 5 N / k, plus up to a tick or two at 5 mm/s for the wrench filter's lag.
+    assert 0.011 <= ev["contact_travel"] <= 0.011 + 3e-4
     assert cell.gripper_arm.commands[-1] == "stop"
     assert leaf.outcome.reason.startswith("contact after 1.1 cm, |Fz| 5.")
 
@@ -49,6 +52,18 @@ def test_approach_without_contact_fails_after_max_travel(cell: FakeCell, make) -
     assert leaf.outcome.reason == "Approach found no contact within 1.0 cm (peak |Fz| 0.0 N " \
         "of 5.0 N)"
     assert leaf.outcome.evidence["travel"] == pytest.approx(0.01, abs=2e-4)
+
+
+def test_approach_that_goes_straight_into_the_opening_succeeds(cell: FakeCell,
+                                                              make) -> None:
+    cell.place_gripper_tip(0.0, 0.0, -0.01)  # on the axis: no face in front of the tip
+    leaf = make(Approach, speed="5 mm/s", entry_depth="2 mm")
+    assert run_leaf(leaf, cell) == Status.SUCCESS
+    assert leaf.outcome.reason.startswith("went straight into the opening: 2.")
+    assert tip(cell)[2] == pytest.approx(0.002, abs=2e-4)
+    search = make(Search)  # nothing left to search for
+    assert run_leaf(search, cell) == Status.SUCCESS
+    assert search.outcome.reason.startswith("already in the opening")
 
 
 def test_approach_time_limit(cell: FakeCell, make) -> None:
@@ -94,14 +109,15 @@ def test_search_holds_the_press_force_while_sweeping(cell: FakeCell, make) -> No
     pressed_on_face(cell, force=2.0)
     leaf = make(Search, radius="3 mm", speed="5 mm/s", press_force="5 N")
     pressing = []
-    for _ in range(400):
+    for _ in range(1500):
         leaf.tick_once()
         if leaf.status != Status.RUNNING:
             break
         cell.advance(0.01)
         pressing.append(-cell.gripper_arm.wrench_tool()[2])
     assert leaf.status == Status.SUCCESS
-    settled = np.array(pressing[100:-2])  # after the first second, before the drop
+    drop = next(i for i, f in enumerate(pressing) if i > 100 and f < 3.0)
+    settled = np.array(pressing[100:drop - 1])  # after the first second, before the drop
     assert len(settled) > 50 and np.all(np.abs(settled - 5.0) < 0.5)
 
 
@@ -113,7 +129,7 @@ def test_search_exhausted_reports_the_swept_area(cell: FakeCell, make) -> None:
     reason = leaf.outcome.reason
     assert reason.startswith("Search covered the spiral of radius 2.0 mm (2.5 cm of path) "
                              "without finding the opening: lowest pressing force 5.0 N")
-    assert reason.endswith("drop threshold 1.5 N")
+    assert reason.endswith("drop threshold 1.5 N, 0 false drop(s)")
     ev = leaf.outcome.evidence
     assert ev["min_pressing"] > ev["drop_threshold"] == pytest.approx(1.5)
     assert np.hypot(ev["offset_x"], ev["offset_y"]) == pytest.approx(2e-3, abs=3e-4)
@@ -183,13 +199,30 @@ def test_insert_transceiver_jam_in_a_blocked_port(make) -> None:
     leaf = make(InsertTransceiver, robot=cell, depth="4 cm", jam_force="20 N")
     assert run_leaf(leaf, cell) == Status.FAILURE
     reason = leaf.outcome.reason
-    assert reason.startswith("InsertTransceiver jammed at 1.5 cm of 4.0 cm: pressing 20.")
-    assert reason.endswith("above the 20.0 N jam force for 0.5 s")
+    assert re.match(r"InsertTransceiver jammed at 1\.5 cm of 4\.0 cm: pressing 2[01]\.\d N "
+                    r"above the 20\.0 N jam force for 0\.5 s$", reason), reason
     ev = leaf.outcome.evidence
     assert ev["pressing"] >= 20.0 and ev["depth"] < ev["goal_depth"]
     assert cell.gripper_arm.commands[-1] == "stop"
-    # The drive stopped at the jam force: the force never ran away.
-    assert -cell.gripper_arm.wrench_tool()[2] < 20.0 + K_WALL * 0.01 * 0.005
+    # The drive stopped at the jam force: the force never ran away (beyond what the
+    # drive covers during the wrench filter's lag).
+    assert -cell.gripper_arm.wrench_tool()[2] < 20.0 + K_WALL * 0.005 * 0.06
+
+
+def test_insert_transceiver_stop_near_the_goal_depth_is_the_end_stop(make) -> None:
+    # The "end stop": 1.1 cm ahead of the tip, soft (the drive stops 1.5 cm in).
+    cell = FakeCell(port_blocked_at=0.012)
+    cell.place_gripper_tip(0.0, 0.0, 0.001)
+    leaf = make(InsertTransceiver, robot=cell, depth="1.7 cm", seat_window="3 mm")
+    assert run_leaf(leaf, cell) == Status.SUCCESS
+    assert leaf.outcome.reason.startswith("seated at 1.5 cm (end stop within 3.0 mm of 1.7 cm)")
+    assert leaf.outcome.evidence["seated"] == 1.0
+    # Without the window the same stop is a jam.
+    cell = FakeCell(port_blocked_at=0.012)
+    cell.place_gripper_tip(0.0, 0.0, 0.001)
+    leaf = make(InsertTransceiver, robot=cell, depth="1.7 cm")
+    assert run_leaf(leaf, cell) == Status.FAILURE
+    assert leaf.outcome.reason.startswith("InsertTransceiver jammed at 1.5 cm of 1.7 cm")
 
 
 def test_insert_transceiver_arm_fault(cell: FakeCell, make) -> None:

@@ -47,7 +47,7 @@ def run_tree(name: str, cell: FakeCell, overrides: dict[str, str] | None = None,
 
 def test_every_tree_file_has_a_test() -> None:
     names = {p.name[:-5] for p in TREES.iterdir() if p.name.endswith(".yaml")}
-    assert names == {*POLICIES, "full_task"}
+    assert names == {*POLICIES, "full_task", "insert_only"}
 
 
 @pytest.mark.parametrize("name", sorted(POLICIES))
@@ -66,7 +66,19 @@ def test_full_task_inserts_when_the_port_is_clear(offset: tuple[float, float]) -
     inserted = next(leaf for leaf in leaves if leaf.NODE_TYPE == "InsertTransceiver")
     assert inserted.outcome.evidence["depth"] >= 0.04
     tip = cell.port_pose.inverse().apply(cell.gripper_arm.tool_pose().translation)
-    assert -0.045 < tip[2] < -0.03  # in about 4 cm past the face, then retracted 8 cm
+    assert -0.03 < tip[2] < -0.02  # in about 5.1-5.4 cm past the face, then retracted 8 cm
+    assert not cell.gripper.is_holding()
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (-2.0e-3, 1.0e-3)])
+def test_insert_only_seats_the_module_from_a_look_at_the_port(
+        offset: tuple[float, float]) -> None:
+    cell = FakeCell(port_offset=offset)
+    root, leaves = run_tree("insert_only", cell)
+    assert root.status == py_trees.common.Status.SUCCESS
+    assert [leaf.NODE_TYPE for leaf in leaves] == [
+        "ViewPort", "ViewPort", "MoveToPreInsert", "MoveToPreInsert", "Approach", "Search",
+        "Align", "InsertTransceiver", "ReleaseTransceiver", "RetractGripper"]
     assert not cell.gripper.is_holding()
 
 
@@ -82,14 +94,15 @@ def test_full_task_retries_with_varied_comb_then_falls_back_then_asks(
     monkeypatch.setattr(chopstick.Comb, "plan", spy)
     cell = FakeCell()
     occluded = np.ones((240, 320), dtype=bool)
-    # ViewPort's capture, 3 P4 attempts and P3 see cables; clear after the operator
-    cell.camera.queue = [occluded] * 5
+    # The two ViewPorts' captures, 3 P4 attempts and P3 see cables; clear after the
+    # operator
+    cell.camera.queue = [occluded] * 6
     operator = ScriptedOperator(["continue"])
     root, _ = run_tree("full_task", cell, {"comb.length": "5cm"}, operator)
     assert root.status == py_trees.common.Status.SUCCESS
     assert lengths == [(pytest.approx(0.05), "left"), (pytest.approx(0.06), "left"),
                        (pytest.approx(0.06), "right"), (pytest.approx(0.06), "right")]
-    assert len(operator.questions) == 1 and cell.camera.captures == 6
+    assert len(operator.questions) == 1 and cell.camera.captures == 7
 
 
 def test_full_task_aborts_when_nobody_helps() -> None:

@@ -6,10 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from bt_cable.sim.scene.switch import XCVR_LENGTH, XCVR_WIDTH
+from bt_cable.sim.scene.switch import XCVR_HEIGHT, XCVR_LENGTH
 from bt_cable.sim.scene.tools import (
     CAMERA_FOVY_DEG,
     CHOPSTICK_TCP_Z,
+    FINGER_OPEN_WIDTH,
     PRONG_LENGTH,
     chopstick_mjcf,
     chopstick_separation,
@@ -78,10 +79,10 @@ def test_gripper_closes_on_the_transceiver_and_opens_to_its_stroke() -> None:
     width = model.tendon("g_gripper_width").id
     data.ctrl[act] = 0.0
     _run(model, data, 0.5)
-    assert data.ten_length[width] == pytest.approx(XCVR_WIDTH, abs=1.5e-3)  # stopped by it
+    assert data.ten_length[width] == pytest.approx(XCVR_HEIGHT, abs=1.5e-3)  # stopped by it
     data.ctrl[act] = 0.085
     _run(model, data, 0.5)
-    assert data.ten_length[width] == pytest.approx(0.085, abs=1e-3)
+    assert data.ten_length[width] == pytest.approx(FINGER_OPEN_WIDTH, abs=1e-3)
     # The TCP is the leading end of the module, on the tool axis.
     module = data.geom("g_xcvr_module")
     front = module.xpos + module.xmat.reshape(3, 3)[:, 2] * 0.5 * XCVR_LENGTH
