@@ -51,11 +51,13 @@ GRIPPER_PREFIX = "grip_"
 
 PRESETS: dict[str, dict[str, Any]] = {
     "small": {"n_cables": 8, "segments": 15, "solver": "newton"},
-    "default": {"n_cables": 31, "segments": 25, "solver": "cg"},
+    "default": {"n_cables": 31, "segments": 25, "solver": "newton"},
 }
-"""Cable count, rod edges per cable and constraint solver of each preset. At nv ~2800 the
-Newton solver's factorization dominates the step and CG is about twice as fast for the same
-trial outcomes (bench/bench_physics.py, docs/benchmarks.md); the small scene keeps Newton."""
+"""Cable count, rod edges per cable and constraint solver of each preset. Both use Newton:
+at nv ~2800 CG steps about 1.5x faster, with the same clearance on the two trials
+compared (bench/bench_physics.py), but its less converged contact forces spike (171 N for one step
+while the transceiver searches the cage face, tripping the 150 N protective stop where
+Newton seats the module), so it is an option (`solver="cg"`), not the default."""
 
 SOLVERS: dict[str, str] = {"newton": "Newton", "cg": "CG"}
 """Constraint solver names accepted in SceneConfig, and their MJCF spelling."""
