@@ -24,6 +24,8 @@ class Dimension(Enum):
     TIME = "time"
     FREQUENCY = "frequency"
     FRACTION = "fraction"
+    ADMITTANCE = "admittance"
+    """Speed per force, (m/s)/N: how fast a compliant motion yields to a push."""
 
     @property
     def si_unit(self) -> str:
@@ -50,6 +52,7 @@ _SI_UNIT: dict[Dimension, str] = {
     Dimension.TIME: "s",
     Dimension.FREQUENCY: "Hz",
     Dimension.FRACTION: "1",
+    Dimension.ADMITTANCE: "m/s/N",
 }
 
 # Unit symbol -> factor to SI, per dimension.
@@ -63,6 +66,7 @@ _UNITS: dict[Dimension, dict[str, float]] = {
     Dimension.TIME: {"s": 1.0, "ms": 1e-3, "min": 60.0},
     Dimension.FREQUENCY: {"Hz": 1.0, "kHz": 1e3},
     Dimension.FRACTION: {"%": 1e-2},
+    Dimension.ADMITTANCE: {"m/s/N": 1.0, "cm/s/N": 1e-2, "mm/s/N": 1e-3},
 }
 
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")

@@ -542,9 +542,8 @@ class InsertTransceiver(ForceLeaf):
         _q("speed", "insertion speed [m/s]", Dimension.SPEED, 5e-3, 1e-4, 0.05),
         _q("jam_force", "pressing force that stops the drive [N]", Dimension.FORCE,
            20.0, 1.0, 100.0),
-        # No admittance dimension exists: written as a bare number in (m/s)/N.
-        _q("lateral_gain", "lateral admittance, (m/s) per N of lateral force",
-           Dimension.FRACTION, 5e-4, 0.0, 0.01),
+        _q("lateral_gain", "lateral admittance: speed per N of lateral force [m/s/N]",
+           Dimension.ADMITTANCE, 5e-4, 0.0, 0.01),
         _q("seat_window", "a stop this close to the depth is the end stop: seated [m]",
            Dimension.LENGTH, 0.0, 0.0, 0.02),
     )

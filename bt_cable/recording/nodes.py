@@ -46,6 +46,7 @@ _DISPLAY_UNITS: dict[Dimension, tuple[str, float]] = {
     Dimension.TIME: ("s", 1.0),
     Dimension.FREQUENCY: ("Hz", 1.0),
     Dimension.FRACTION: ("%", 1e-2),
+    Dimension.ADMITTANCE: ("mm/s/N", 1e-3),
 }
 
 

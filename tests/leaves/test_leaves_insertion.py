@@ -9,6 +9,7 @@ import py_trees
 import pytest
 from fake_cell import FakeCell, run_leaf
 
+from bt_cable.errors import ParameterError
 from bt_cable.leaf import Status
 from bt_cable.leaves import (
     Align,
@@ -261,3 +262,15 @@ def test_a_finished_state_reset_later_does_not_stop_the_next(cell: FakeCell, mak
     second.tick_once()
     first.stop(Status.INVALID)
     assert cell.gripper_arm.commands[-1] == "servo_twist"
+
+
+def test_lateral_gain_is_an_admittance_written_and_shown_in_mm_per_s_per_newton() -> None:
+    from bt_cable.params import Dimension, parse_quantity
+    from bt_cable.recording.nodes import format_value
+
+    param = next(p for p in InsertTransceiver.PARAMS if p.name == "lateral_gain")
+    assert param.dimension is Dimension.ADMITTANCE
+    assert parse_quantity("0.5 mm/s/N", Dimension.ADMITTANCE) == pytest.approx(5e-4)
+    assert format_value(5e-4, param) == "0.5 mm/s/N"
+    with pytest.raises(ParameterError, match="unit '%' is a fraction"):
+        parse_quantity("5 %", Dimension.ADMITTANCE)
