@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import Enum
 
 import mujoco
@@ -12,7 +11,8 @@ import numpy.typing as npt
 from bt_cable.errors import BackendError
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Fault, MotionState
-from bt_cable.robots.pose import Pose, rotation_about, rotation_log
+from bt_cable.robots.pose import Pose
+from bt_cable.robots.trajectory import JointPath, ToolPath
 from bt_cable.robots.ur5e.mjcf import servo_ctrl
 from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
 from bt_cable.sim.scene.cell import ArmNames
@@ -46,98 +46,6 @@ JOINT_MOVE_SPEED = 1.0
 #: IK iterations and tolerance [m, rad] for the goal configuration of a joint-space move.
 JOINT_MOVE_IK_ITERATIONS = 500
 JOINT_MOVE_IK_TOLERANCE = (1e-5, 1e-4)
-
-
-@dataclass
-class _JointPath:
-    """A joint-space motion with a cubic time law."""
-
-    start: Array
-    goal: Array
-    target: Pose
-    t0: float
-    duration: float
-
-    def reference(self, t: float) -> tuple[Array, Array]:
-        """Joint reference [rad] and its speed [rad/s] at time t."""
-        if self.duration <= 0.0:
-            return self.goal, np.zeros_like(self.goal)
-        tau = min(1.0, max(0.0, (t - self.t0) / self.duration))
-        s = 3.0 * tau * tau - 2.0 * tau**3
-        ds = (6.0 * tau - 6.0 * tau * tau) / self.duration if tau < 1.0 else 0.0
-        delta = self.goal - self.start
-        return self.start + s * delta, ds * delta
-
-
-#: Accelerations of straight-line tool motions [m/s^2, rad/s^2].
-LINEAR_ACCELERATION = 0.5
-ANGULAR_ACCELERATION = 2.0
-
-
-@dataclass
-class _Path:
-    """A straight-line tool motion with a trapezoidal speed profile.
-
-    The path parameter s goes from 0 to 1: it ramps up to its cruise rate `rate` [1/s]
-    over `ramp` [s], cruises, and ramps down, so the tool moves at the commanded speed
-    for most of the way (a leaf that budgets distance / speed is not surprised).
-    """
-
-    start: Pose
-    target: Pose
-    t0: float
-    rate: float
-    ramp: float
-    axis_angle: Array  # rotation start -> target, in the start's tool axes [rad]
-
-    @staticmethod
-    def plan(start: Pose, target: Pose, t0: float, linear_speed: float,
-             angular_speed: float) -> _Path:
-        distance, angle = start.error_to(target)
-        nominal = max(distance / linear_speed, angle / angular_speed)
-        axis_angle = rotation_log(start.rotation.T @ target.rotation)
-        if nominal <= 0.0:
-            return _Path(start, target, t0, 0.0, 0.0, axis_angle)
-        ramp = max(linear_speed / LINEAR_ACCELERATION, angular_speed / ANGULAR_ACCELERATION)
-        ramp = min(ramp, nominal)  # short moves: a triangle reaching a lower peak rate
-        rate = 1.0 / nominal if ramp < nominal else 1.0 / ramp
-        return _Path(start, target, t0, rate, ramp, axis_angle)
-
-    @property
-    def duration(self) -> float:
-        return 0.0 if self.rate == 0.0 else 1.0 / self.rate + self.ramp
-
-    def _s(self, t: float) -> tuple[float, float]:
-        """Path parameter and its rate at time t."""
-        if self.rate == 0.0:
-            return 1.0, 0.0
-        tau = t - self.t0
-        total, ramp, rate = self.duration, self.ramp, self.rate
-        if tau <= 0.0:
-            return 0.0, 0.0
-        if tau >= total:
-            return 1.0, 0.0
-        if tau < ramp:
-            return 0.5 * rate * tau * tau / ramp, rate * tau / ramp
-        if tau > total - ramp:
-            rest = total - tau
-            return 1.0 - 0.5 * rate * rest * rest / ramp, rate * rest / ramp
-        return rate * (tau - 0.5 * ramp), rate
-
-    def reference(self, t: float) -> tuple[Pose, Array]:
-        """Reference tool pose at time t and its twist in the reference tool axes."""
-        s, ds = self._s(t)
-        dp = self.target.translation - self.start.translation
-        angle = float(np.linalg.norm(self.axis_angle))
-        if angle > 1e-12:
-            rot = self.start.rotation @ rotation_about(self.axis_angle, s * angle)
-        else:
-            rot = self.start.rotation
-        pose = Pose(rot, self.start.translation + s * dp)
-        twist = np.empty(6)
-        twist[:3] = rot.T @ (ds * dp)
-        twist[3:] = ds * self.axis_angle  # constant axis in tool axes
-        return pose, twist
 
 
 class SimArm(Arm):
@@ -190,8 +98,8 @@ class SimArm(Arm):
         # Offline solver for joint-space goals: large steps, no servo in the loop.
         self._ik_offline = DiffIK(pin_model, frame="tcp", solver=solver, dt=0.01, gain=1.0)
         self._mode = _Mode.HOLD
-        self._path: _Path | None = None
-        self._joint_path: _JointPath | None = None
+        self._path: ToolPath | None = None
+        self._joint_path: JointPath | None = None
         self._twist_tool = np.zeros(6)
         self._twist_ref: Pose | None = None
         self._q_hold = data.qpos[self._qadr].copy()
@@ -222,7 +130,7 @@ class SimArm(Arm):
             raise BackendError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
                              f"{angular_speed}")
         start = self._reference_now()
-        self._path = _Path.plan(start, target_world, float(self._data.time), linear_speed,
+        self._path = ToolPath.plan(start, target_world, float(self._data.time), linear_speed,
                                 angular_speed)
         self._mode = _Mode.PATH
         self._reached = False
@@ -246,7 +154,7 @@ class SimArm(Arm):
         # A cubic time law peaks at 1.5x the mean joint speed, within the UR5e's limits.
         duration = max(distance / linear_speed, angle / angular_speed,
                        float(np.max(np.abs(q_goal - q_start))) / JOINT_MOVE_SPEED)
-        self._joint_path = _JointPath(q_start, q_goal, target_world, float(self._data.time),
+        self._joint_path = JointPath(q_start, q_goal, target_world, float(self._data.time),
                                       duration)
         self._mode = _Mode.JOINT
         self._reached = False
@@ -428,7 +336,7 @@ class SimArm(Arm):
         if t_next >= path.t0 + path.duration:
             # Arrived in joint space: close the loop on the measured tool pose from here
             # (a path of zero length), which removes the servo's residual error.
-            self._path = _Path.plan(path.target, path.target, t_next, 1.0, 1.0)
+            self._path = ToolPath.plan(path.target, path.target, t_next, 1.0, 1.0)
             self._mode = _Mode.PATH
             self.control(dt)
             return

@@ -40,7 +40,8 @@ from bt_cable.errors import BackendError, ConfigurationError
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Clock, Fault, MotionState
-from bt_cable.robots.pose import Pose, rotation_about, rotation_log
+from bt_cable.robots.pose import Pose
+from bt_cable.robots.trajectory import JointPath, ToolPath
 from bt_cable.robots.ur5e import dh
 from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
 
@@ -56,9 +57,6 @@ RECEIVE_VARIABLES = ["timestamp", "actual_q", "actual_qd", "target_q", "actual_T
 #: Bit of robot_status_bits that says the program (the control script) runs.
 _PROGRAM_RUNNING_BIT = 1 << 1
 
-#: Accelerations of straight-line tool motions [m/s^2, rad/s^2] (as in the sim arm).
-LINEAR_ACCELERATION = 0.5
-ANGULAR_ACCELERATION = 2.0
 
 #: Iterations and tolerance [m, rad] of the IK solve for joint-space goals.
 JOINT_MOVE_IK_ITERATIONS = 500
@@ -208,79 +206,6 @@ class _Mode(Enum):
     STOPPING = "stopping"
 
 
-@dataclass
-class _Path:
-    """A straight-line tool motion with a trapezoidal profile of its parameter s in [0, 1]."""
-
-    start: Pose
-    target: Pose
-    t0: float
-    rate: float
-    ramp: float
-    axis_angle: Array
-
-    @staticmethod
-    def plan(start: Pose, target: Pose, t0: float, linear_speed: float,
-             angular_speed: float) -> _Path:
-        distance, angle = start.error_to(target)
-        nominal = max(distance / linear_speed, angle / angular_speed)
-        axis_angle = rotation_log(start.rotation.T @ target.rotation)
-        if nominal <= 0.0:
-            return _Path(start, target, t0, 0.0, 0.0, axis_angle)
-        ramp = min(max(linear_speed / LINEAR_ACCELERATION,
-                       angular_speed / ANGULAR_ACCELERATION), nominal)
-        rate = 1.0 / nominal if ramp < nominal else 1.0 / ramp
-        return _Path(start, target, t0, rate, ramp, axis_angle)
-
-    @property
-    def duration(self) -> float:
-        return 0.0 if self.rate == 0.0 else 1.0 / self.rate + self.ramp
-
-    def _s(self, t: float) -> tuple[float, float]:
-        if self.rate == 0.0:
-            return 1.0, 0.0
-        tau, total, ramp, rate = t - self.t0, self.duration, self.ramp, self.rate
-        if tau <= 0.0:
-            return 0.0, 0.0
-        if tau >= total:
-            return 1.0, 0.0
-        if tau < ramp:
-            return 0.5 * rate * tau * tau / ramp, rate * tau / ramp
-        if tau > total - ramp:
-            rest = total - tau
-            return 1.0 - 0.5 * rate * rest * rest / ramp, rate * rest / ramp
-        return rate * (tau - 0.5 * ramp), rate
-
-    def reference(self, t: float) -> tuple[Pose, Array]:
-        """Reference tool pose at time t and its twist in the reference tool axes."""
-        s, ds = self._s(t)
-        dp = self.target.translation - self.start.translation
-        angle = float(np.linalg.norm(self.axis_angle))
-        rot = self.start.rotation @ rotation_about(self.axis_angle, s * angle) \
-            if angle > 1e-12 else self.start.rotation
-        twist = np.empty(6)
-        twist[:3] = rot.T @ (ds * dp)
-        twist[3:] = ds * self.axis_angle
-        return Pose(rot, self.start.translation + s * dp), twist
-
-
-@dataclass
-class _JointPath:
-    """A joint-space motion with a cubic time law."""
-
-    start: Array
-    goal: Array
-    target: Pose
-    t0: float
-    duration: float
-
-    def reference(self, t: float) -> Array:
-        if self.duration <= 0.0:
-            return self.goal.copy()
-        tau = min(1.0, max(0.0, (t - self.t0) / self.duration))
-        return self.start + (3.0 * tau * tau - 2.0 * tau**3) * (self.goal - self.start)
-
-
 @dataclass(frozen=True)
 class _Snapshot:
     """What the servo thread last measured."""
@@ -344,8 +269,8 @@ class UrRtdeArm(Arm):
         self._R_base_world = np.asarray(config.base_pose_world.rotation).T
         self._lock = threading.Lock()
         self._mode = _Mode.HOLD
-        self._path: _Path | None = None
-        self._joint_path: _JointPath | None = None
+        self._path: ToolPath | None = None
+        self._joint_path: JointPath | None = None
         self._twist_tool = np.zeros(6)
         self._twist_ref: Pose | None = None
         self._target: Pose | None = None
@@ -504,7 +429,7 @@ class UrRtdeArm(Arm):
             return
         with self._lock:
             start = self._reference_now_locked()
-            self._path = _Path.plan(start, target_world, self.clock.now(), linear_speed,
+            self._path = ToolPath.plan(start, target_world, self.clock.now(), linear_speed,
                                     angular_speed)
             self._target = target_world
             self._mode = _Mode.PATH
@@ -548,7 +473,7 @@ class UrRtdeArm(Arm):
                        1.5 * tcp_rate / (SPEED_MARGIN * lim.max_tcp_speed),
                        1.5 * ang_rate / (SPEED_MARGIN * lim.max_tcp_angular_speed))
         with self._lock:
-            self._joint_path = _JointPath(q_start, q_goal, target_world, self.clock.now(),
+            self._joint_path = JointPath(q_start, q_goal, target_world, self.clock.now(),
                                           duration)
             self._target = target_world
             self._mode = _Mode.JOINT
@@ -839,7 +764,7 @@ class UrRtdeArm(Arm):
             path = self._joint_path
         if path is None:
             return None
-        q_ref = path.reference(now)
+        q_ref, _ = path.reference(now)
         if now >= path.t0 + path.duration:
             dp, dr = self._snapshot.tool_pose.error_to(path.target)
             tol = self.config.reach_tolerance
