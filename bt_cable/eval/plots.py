@@ -47,8 +47,8 @@ def plot_rates(summary: Summary, folder: Path) -> list[Path]:
                     continue
                 xs.append(j + (i - (len(ports) - 1) / 2) * width)
                 ys.append(100 * row.rate)
-                errs[0].append(100 * (row.rate - row.low))
-                errs[1].append(100 * (row.high - row.rate))
+                errs[0].append(100 * max(0.0, row.rate - row.low))
+                errs[1].append(100 * max(0.0, row.high - row.rate))
             left.bar(xs, ys, width, yerr=errs, capsize=3, label=port)
         left.set_xticks(range(len(policies)), policies)
         left.set_ylim(0, 105)

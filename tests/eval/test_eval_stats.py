@@ -22,6 +22,11 @@ def test_wilson_interval_matches_hand_values(k: int, n: int, low: float, high: f
 
 def test_wilson_interval_edge_cases() -> None:
     assert wilson_interval(0, 0) == (0.0, 1.0)
+    # The bound at the rate is exact, never a rounding error on the wrong side of it
+    # (a bar chart's error bar would go negative and the report would fail).
+    for n in (1, 3, 7, 10, 23, 49):
+        assert wilson_interval(0, n)[0] == 0.0
+        assert wilson_interval(n, n)[1] == 1.0
     with pytest.raises(ConfigurationError, match="successes <= trials"):
         wilson_interval(3, 2)
 
