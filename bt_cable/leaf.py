@@ -55,6 +55,7 @@ class Leaf(py_trees.behaviour.Behaviour):
     def __init__(self, name: str, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(name=name)
         self._base_params: dict[str, Any] = resolve_params(self.PARAMS, params or {})
+        self.check_params(self._base_params)
         self._overrides: dict[str, Any] = {}
         self._robot: Cell | None = None
         self.outcome: LeafOutcome | None = None
@@ -66,6 +67,13 @@ class Leaf(py_trees.behaviour.Behaviour):
         self._confirmation: Confirmation | None = None
 
     # -- parameters -----------------------------------------------------------------
+    @classmethod
+    def check_params(cls, params: Mapping[str, Any]) -> None:
+        """Check the parameters together, beyond each one's own range (a constraint
+        between two of them); raise ParameterError. The loader calls it on every tree
+        node, so the error is reported with its file location. Default: nothing to check.
+        """
+
     @property
     def params(self) -> dict[str, Any]:
         """Effective parameters [SI]: declared values with any active overrides."""
@@ -76,6 +84,7 @@ class Leaf(py_trees.behaviour.Behaviour):
         unknown = set(overrides) - set(self._base_params)
         if unknown:
             raise KeyError(f"{self.name}: unknown parameter(s) {sorted(unknown)}")
+        self.check_params({**self._base_params, **overrides})
         self._overrides = dict(overrides)
 
     # -- robot binding ----------------------------------------------------------------

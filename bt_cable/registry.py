@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any, TypeVar
@@ -29,6 +29,8 @@ class NodeType:
         min_children: Fewest children allowed (0 for leaves, 1 for decorators).
         max_children: Most children allowed, or None for unbounded.
         factory: Builds the py_trees behaviour. For leaves, the Leaf subclass.
+        check: Validates the parsed parameters together (a constraint between two of
+            them); raises ParameterError. None: each parameter stands alone.
     """
 
     name: str
@@ -38,6 +40,7 @@ class NodeType:
     min_children: int
     max_children: int | None
     factory: Callable[..., Any]
+    check: Callable[[Mapping[str, Any]], None] | None = None
 
 
 class Registry:
@@ -90,6 +93,7 @@ def register_leaf(name: str) -> Callable[[L], L]:
             min_children=0,
             max_children=0,
             factory=cls,
+            check=getattr(cls, "check_params", None),
         ))
         return cls
 

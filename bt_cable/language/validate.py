@@ -220,6 +220,12 @@ class TreeChecker:
                            f"{type_name}")
             else:
                 params[param.name] = param.default
+        if ok and node_type.check is not None:
+            try:
+                node_type.check(params)
+            except ParameterError as error:
+                ok = False
+                self.error(type_key.loc, f"parameters of {type_name}: {error}")
         children: list[NodeSpec | None] = []
         if node_type.category is Category.LEAF:
             for key_name in ("children", "child"):

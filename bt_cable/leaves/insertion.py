@@ -9,8 +9,9 @@ tool +z is the insertion direction, its origin at the transceiver tip.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from bt_cable.leaves.common import (
     wrench_evidence,
 )
 from bt_cable.leaves.motion import axial_travel
-from bt_cable.leaves.search_path import SweepPath, raster_path, spiral_path
+from bt_cable.leaves.search_path import SweepPath, check_sweep, raster_path, spiral_path
 from bt_cable.params import Dimension, Kind, Param
 from bt_cable.registry import register_leaf
 from bt_cable.robots.interface import Arm, Array
@@ -316,6 +317,10 @@ class Search(ForceLeaf):
         _q("entry_depth", "forward travel past the face plane that confirms the opening [m]",
            Dimension.LENGTH, 1.5e-3, 1e-4, 0.01),
     )
+
+    @classmethod
+    def check_params(cls, params: Mapping[str, Any]) -> None:
+        check_sweep(params["step"], params["radius"])
 
     def _path(self) -> SweepPath:
         p = self.params

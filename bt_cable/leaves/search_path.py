@@ -54,7 +54,7 @@ class SweepPath:
 
 def spiral_path(step: float, radius: float, max_chord: float | None = None) -> SweepPath:
     """Archimedean spiral from the origin, `step` [m] between turns, out to `radius` [m]."""
-    _check(step, radius)
+    check_sweep(step, radius)
     chord = max_chord if max_chord is not None else step / 8.0
     b = step / (2.0 * math.pi)
     theta_end = radius / b
@@ -74,7 +74,7 @@ def raster_path(step: float, radius: float) -> SweepPath:
     Starts at the origin, goes to the (-radius, -radius) corner, then sweeps rows of
     increasing y in alternating x directions.
     """
-    _check(step, radius)
+    check_sweep(step, radius)
     rows = math.floor(2.0 * radius / step + 1e-9) + 1
     points: list[tuple[float, float]] = [(0.0, 0.0)]
     for k in range(rows):
@@ -84,8 +84,14 @@ def raster_path(step: float, radius: float) -> SweepPath:
     return SweepPath(np.array(points))
 
 
-def _check(step: float, radius: float) -> None:
+def check_sweep(step: float, radius: float) -> None:
+    """Raise ParameterError unless `step` [m] and `radius` [m] make a sweep that covers.
+
+    A step wider than the swept width (2 x radius) would leave the middle unswept.
+    """
     if not (step > 0.0 and radius > 0.0):
-        raise ParameterError(f"sweep step and radius must be > 0, got {step} m and {radius} m")
+        raise ParameterError(f"sweep step and radius must be > 0, got {step * 1e3:g} mm and "
+                             f"{radius * 1e3:g} mm")
     if step > 2.0 * radius:
-        raise ParameterError(f"sweep step {step} m exceeds the swept width {2.0 * radius} m")
+        raise ParameterError(f"step {step * 1e3:g} mm exceeds the swept width 2 x radius = "
+                             f"{2.0 * radius * 1e3:g} mm")

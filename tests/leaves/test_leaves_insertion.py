@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import py_trees
 import pytest
 from fake_cell import FakeCell, run_leaf
 
-from bt_cable.errors import ParameterError
+from bt_cable.errors import ParameterError, TreeFileError
+from bt_cable.language import load_tree
 from bt_cable.leaf import Status
 from bt_cable.leaves import (
     Align,
@@ -274,3 +276,20 @@ def test_lateral_gain_is_an_admittance_written_and_shown_in_mm_per_s_per_newton(
     assert format_value(5e-4, param) == "0.5 mm/s/N"
     with pytest.raises(ParameterError, match="unit '%' is a fraction"):
         parse_quantity("5 %", Dimension.ADMITTANCE)
+
+
+def test_a_sweep_step_wider_than_the_sweep_is_a_located_load_error(tmp_path: Path) -> None:
+    # A constraint between two parameters is checked when the file loads, not when the
+    # Search starts in the middle of a run.
+    path = tmp_path / "search.yaml"
+    path.write_text("bt_cable: 1\nroot:\n  Search: {step: 5 mm, radius: 2 mm}\n")
+    with pytest.raises(TreeFileError) as caught:
+        load_tree(path)
+    assert [str(d) for d in caught.value.diagnostics] == [
+        f"{path}:3:3: parameters of Search: step 5 mm exceeds the swept width "
+        "2 x radius = 4 mm"]
+    with pytest.raises(ParameterError, match="exceeds the swept width"):
+        Search("Search", {"step": 0.005, "radius": 0.002})
+    leaf = Search("Search", {"step": 0.001, "radius": 0.006})
+    with pytest.raises(ParameterError, match="exceeds the swept width"):
+        leaf.set_overrides({"radius": 0.0002})
