@@ -43,9 +43,6 @@ class _Mode(Enum):
 #: Joint speed used by joint-space moves [rad/s] (below the UR5e's limits).
 JOINT_MOVE_SPEED = 1.0
 
-#: IK iterations and tolerance [m, rad] for the goal configuration of a joint-space move.
-JOINT_MOVE_IK_ITERATIONS = 500
-JOINT_MOVE_IK_TOLERANCE = (1e-5, 1e-4)
 
 
 class SimArm(Arm):
@@ -161,18 +158,7 @@ class SimArm(Arm):
 
     def _solve_ik(self, q0: Array, target: Pose) -> Array | None:
         """An IK solution of `target` near `q0` (iterated differential IK), or None."""
-        q = q0.copy()
-        for _ in range(JOINT_MOVE_IK_ITERATIONS):
-            try:
-                dq = self._ik_offline.step(q, target_pose_world=target)
-            except IKInfeasibleError:
-                return None
-            q += dq
-            if float(np.max(np.abs(dq))) < 1e-9:
-                break
-        dp, dr = self._ik_offline.fk(q).error_to(target)
-        ok = dp < JOINT_MOVE_IK_TOLERANCE[0] and dr < JOINT_MOVE_IK_TOLERANCE[1]
-        return q if ok else None
+        return self._ik_offline.solve(q0, target)
 
     def servo_twist(self, twist_tool: Array) -> None:
         tw = np.asarray(twist_tool, dtype=float)

@@ -58,9 +58,6 @@ RECEIVE_VARIABLES = ["timestamp", "actual_q", "actual_qd", "target_q", "actual_T
 _PROGRAM_RUNNING_BIT = 1 << 1
 
 
-#: Iterations and tolerance [m, rad] of the IK solve for joint-space goals.
-JOINT_MOVE_IK_ITERATIONS = 500
-JOINT_MOVE_IK_TOLERANCE = (1e-5, 1e-4)
 
 #: Faults after which the controller cannot be commanded (reason prefixes).
 _UNREACHABLE_FAULTS = ("lost link", "stale data", "command timeout")
@@ -491,19 +488,8 @@ class UrRtdeArm(Arm):
         return (max(r[0] for r in rates) / ds * 1.1, max(r[1] for r in rates) / ds * 1.1)
 
     def _solve_ik(self, q0: Array, target: Pose) -> Array | None:
-        q = q0.copy()
         with self._fk_lock:
-            for _ in range(JOINT_MOVE_IK_ITERATIONS):
-                try:
-                    dq = self._ik_offline.step(q, target_pose_world=target)
-                except IKInfeasibleError:
-                    return None
-                q += dq
-                if float(np.max(np.abs(dq))) < 1e-9:
-                    break
-            dp, dr = self._ik_offline.fk(q).error_to(target)
-        ok = dp < JOINT_MOVE_IK_TOLERANCE[0] and dr < JOINT_MOVE_IK_TOLERANCE[1]
-        return q if ok else None
+            return self._ik_offline.solve(q0, target)
 
     def servo_twist(self, twist_tool: Array) -> None:
         if self._fault is not None:

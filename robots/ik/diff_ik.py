@@ -39,6 +39,11 @@ class IKInfeasibleError(BtCableError):
 
 
 
+#: Iterations and tolerance [m, rad] of `DiffIK.solve` (goals of joint-space moves).
+GOAL_IK_ITERATIONS = 500
+GOAL_IK_TOLERANCE = (1e-5, 1e-4)
+
+
 class DiffIK:
     """Differential IK for one frame of a Pinocchio model, one QP per control step.
 
@@ -182,6 +187,28 @@ class DiffIK:
         pin.updateFramePlacement(self._model, self._data, self._frame_id)
         return np.array(pin.getFrameJacobian(self._model, self._data, self._frame_id,
                                              pin.ReferenceFrame.LOCAL))
+
+    def solve(self, q0: Array, target_pose_world: Pose, *,
+              iterations: int = GOAL_IK_ITERATIONS,
+              tolerance: tuple[float, float] = GOAL_IK_TOLERANCE) -> Array | None:
+        """Joint positions reaching `target_pose_world`, iterated from `q0` [rad], or None.
+
+        Repeats `step` (so the joint limits hold) until a step is negligible or
+        `iterations` are spent; None when the result misses the target by more than
+        `tolerance` (position [m], rotation [rad]) or a step is infeasible. For the goal
+        of a joint-space move, where the path in between is not Cartesian.
+        """
+        q = np.array(q0, dtype=float)
+        for _ in range(iterations):
+            try:
+                dq = self.step(q, target_pose_world=target_pose_world)
+            except IKInfeasibleError:
+                return None
+            q += dq
+            if float(np.max(np.abs(dq))) < 1e-9:
+                break
+        dp, dr = self.fk(q).error_to(target_pose_world)
+        return q if dp < tolerance[0] and dr < tolerance[1] else None
 
     def step(self, q: Array, target_pose_world: Pose | None = None,
              twist_frame: Array | None = None) -> Array:

@@ -37,6 +37,18 @@ def test_converges_to_reachable_targets(pin_model: pin.Model, solver: str) -> No
         assert dp < 1e-9 and dr < 1e-9
 
 
+def test_solve_finds_a_goal_configuration_or_says_it_cannot(pin_model: pin.Model) -> None:
+    ik = DiffIK(pin_model, frame="tcp", dt=DT)
+    q_goal = Q_HOME + np.array([0.3, -0.2, 0.25, 0.1, -0.3, 0.2])
+    target = ik.fk(q_goal)
+    q = ik.solve(Q_HOME, target)
+    assert q is not None
+    dp, dr = ik.fk(q).error_to(target)
+    assert dp < 1e-5 and dr < 1e-4
+    # Two metres out of reach: no configuration, no exception.
+    assert ik.solve(Q_HOME, target.translated_local([0.0, 0.0, 2.0])) is None
+
+
 def test_twist_moves_the_frame_along_its_own_axes(pin_model: pin.Model) -> None:
     ik = DiffIK(pin_model, frame="tcp", dt=DT)
     start = ik.fk(Q_HOME)
