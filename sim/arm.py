@@ -128,7 +128,7 @@ class SimArm(Arm):
                              f"{angular_speed}")
         start = self._reference_now()
         self._path = ToolPath.plan(start, target_world, float(self._data.time), linear_speed,
-                                angular_speed)
+                                   angular_speed)
         self._mode = _Mode.PATH
         self._reached = False
 

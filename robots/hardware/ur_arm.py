@@ -415,19 +415,26 @@ class UrRtdeArm(Arm):
             return False
         return True
 
-    def move_tool(self, target_world: Pose, *, linear_speed: float,
-                  angular_speed: float) -> None:
+    def _accept_move(self, target_world: Pose, linear_speed: float,
+                     angular_speed: float) -> bool:
+        """Whether a move may start: no fault, speeds and target inside the envelope."""
         if self._fault is not None or not self._check_speeds(linear_speed, angular_speed):
-            return
+            return False
         try:
             self.envelope.check_tool_target(target_world)
         except SafetyViolation as v:
             self._reject(v)
+            return False
+        return True
+
+    def move_tool(self, target_world: Pose, *, linear_speed: float,
+                  angular_speed: float) -> None:
+        if not self._accept_move(target_world, linear_speed, angular_speed):
             return
         with self._lock:
             start = self._reference_now_locked()
             self._path = ToolPath.plan(start, target_world, self.clock.now(), linear_speed,
-                                    angular_speed)
+                                       angular_speed)
             self._target = target_world
             self._mode = _Mode.PATH
             self._reached = False
@@ -435,12 +442,7 @@ class UrRtdeArm(Arm):
 
     def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
                               angular_speed: float) -> None:
-        if self._fault is not None or not self._check_speeds(linear_speed, angular_speed):
-            return
-        try:
-            self.envelope.check_tool_target(target_world)
-        except SafetyViolation as v:
-            self._reject(v)
+        if not self._accept_move(target_world, linear_speed, angular_speed):
             return
         with self._lock:
             q_start = self._q_cmd.copy()
