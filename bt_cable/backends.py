@@ -90,12 +90,43 @@ def resolve_backend(name: str, table: Mapping[str, str] | None = None) -> Backen
         BackendError: The name is unknown, or its module or factory cannot be imported
             (the message lists the known backends).
     """
+    module, attr, known = _backend_module(name, table)
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise BackendError(
+            f"backend {name!r}: {module.__name__!r} has no callable {attr!r}; known backends: "
+            f"{known}"
+        )
+    return factory
+
+
+def check_backend_options(name: str, options: BackendOptions,
+                          table: Mapping[str, str] | None = None) -> None:
+    """Validate `options` for backend `name` without creating anything.
+
+    A backend module may define `check_options(options)`, which raises for options its
+    factory would refuse (an unknown preset, too many cables) and is cheap: no physics,
+    no connection. Callers run it before they make a run folder, so that bad input
+    leaves nothing behind. Backends without one accept everything here and may still
+    refuse in their factory.
+
+    Raises:
+        BackendError: Unknown or unavailable backend.
+        ConfigurationError: The backend refuses the options (the message says which).
+    """
+    module, _, _ = _backend_module(name, table)
+    check = getattr(module, "check_options", None)
+    if callable(check):
+        check(options)
+
+
+def _backend_module(name: str, table: Mapping[str, str] | None) -> tuple[Any, str, str]:
+    """The imported module of backend `name`, its factory's name and the known names."""
     table = BACKENDS if table is None else table
     known = ", ".join(sorted(table))
     if name not in table:
         raise BackendError(f"unknown backend {name!r}; known backends: {known}")
-    target = table[name]
-    module_name, _, attr = target.partition(":")
+    module_name, _, attr = table[name].partition(":")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
@@ -103,12 +134,7 @@ def resolve_backend(name: str, table: Mapping[str, str] | None = None) -> Backen
             f"backend {name!r} is not available: module {module_name!r} could not be "
             f"imported ({exc}); known backends: {known}"
         ) from exc
-    factory = getattr(module, attr, None)
-    if not callable(factory):
-        raise BackendError(
-            f"backend {name!r}: {module_name!r} has no callable {attr!r}; known backends: {known}"
-        )
-    return factory
+    return module, attr, known
 
 
 def create_backend(name: str, options: BackendOptions,

@@ -274,6 +274,18 @@ def scene_config(options: BackendOptions) -> SceneConfig:
     return SceneConfig(**kwargs)
 
 
+def check_options(options: BackendOptions) -> None:
+    """Validate `options` without generating or building anything (see
+    `bt_cable.backends.check_backend_options`).
+
+    Raises:
+        BackendError: Unknown or invalid sim settings in `options.extra`.
+        SceneConfigError: A scene option the generator refuses (preset, cable count...).
+    """
+    SimSettings.from_extra(dict(options.extra))
+    scene_config(options).resolved()
+
+
 @dataclass(frozen=True)
 class SettledScene:
     """A generated scene with its settled state, to reuse across trials (picklable).

@@ -12,7 +12,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from bt_cable.autonomy import AUTONOMY_CHOICES, apply_autonomy
-from bt_cable.backends import ENV_CLASSES, PORT_STATES, BackendOptions, resolve_backend
+from bt_cable.backends import (
+    ENV_CLASSES,
+    PORT_STATES,
+    BackendOptions,
+    check_backend_options,
+    resolve_backend,
+)
 from bt_cable.cli.common import (
     EXIT_FAILED,
     EXIT_OK,
@@ -212,6 +218,14 @@ def _check_cell_options(args: argparse.Namespace) -> int | None:
     return None
 
 
+def _backend_flags(args: argparse.Namespace) -> str:
+    """The backend options given on the command line, as typed ("--scene huge ...")."""
+    flags = [("--scene", args.scene), ("--cables", args.cables), ("--segments", args.segments),
+             ("--port-state", args.port_state), ("--env-class", args.env_class),
+             ("--cell", args.cell)]
+    return " ".join(f"{flag} {value}" for flag, value in flags if value is not None)
+
+
 def _cell_extra(args: argparse.Namespace) -> dict[str, Any]:
     if args.cell is None:
         return {}
@@ -249,6 +263,12 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
         port_state=args.port_state, env_class=args.env_class, rate_hz=args.tick_rate,
         out_dir=out, extra=_cell_extra(args),
     )
+    try:  # bad input is refused before the run folder exists
+        check_backend_options(args.backend, options)
+    except BtCableError as exc:
+        given = _backend_flags(args)
+        return _error(f"backend {args.backend!r} refuses its options"
+                      + (f" ({given})" if given else "") + f": {exc}", EXIT_USAGE)
     metadata: dict[str, Any] = {
         "tree_file": str(tree), "tree_name": spec.name, "tree_doc": spec.doc,
         "params": dict(spec.params), "overrides": dict(overrides), "seed": args.seed,

@@ -283,6 +283,16 @@ def cell_config_path(options: BackendOptions) -> str:
     return str(path)
 
 
+def check_options(options: BackendOptions) -> None:
+    """Validate `options` without connecting to anything: a cell configuration is
+    given and no unknown option is (the file itself is checked by `load_cell_config`).
+
+    Raises:
+        BackendError: As `cell_config_path`.
+    """
+    cell_config_path(options)
+
+
 def create_backend(options: BackendOptions) -> Cell:
     """The backend factory registered as "hardware".
 

@@ -142,8 +142,8 @@ class SceneConfig:
         max_cables = N_PORTS if self.port_state == "occupied" else N_PORTS - 1
         if not isinstance(n_cables, int) or not 1 <= n_cables <= max_cables:
             raise SceneConfigError(
-                f"n_cables must be an integer in 1..{max_cables} for a {self.port_state} "
-                f"target port, got {n_cables!r}")
+                f"n_cables must be an integer in 1..{max_cables} with the target port "
+                f"{self.port_state}, got {n_cables!r}")
         solver = PRESETS[self.preset]["solver"] if self.solver is None else self.solver
         if solver not in SOLVERS:
             raise SceneConfigError(

@@ -155,6 +155,22 @@ def test_backend_failing_to_start_exits_1_and_debug_shows_traceback(
     assert "Traceback" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("flags, message", [
+    (["--scene", "huge"], "(--scene huge): preset must be one of ['default', 'small'], got 'huge'"),
+    (["--cables", "40", "--port-state", "empty"],
+     "(--cables 40 --port-state empty): n_cables must be an integer in 1..31"),
+])
+def test_bad_scene_options_exit_2_before_the_run_folder(
+        trees: dict[str, Path], tmp_path: Path, flags: list[str], message: str,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main([str(trees["good"]), "--out", str(out), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("bt-run: error: backend 'sim' refuses its options ")
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
 def test_debug_shows_traceback_for_bad_input(trees: dict[str, Path],
                                              capsys: pytest.CaptureFixture[str]) -> None:
     assert main([str(trees["bad"]), "--debug"]) == 2

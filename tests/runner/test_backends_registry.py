@@ -13,6 +13,7 @@ from bt_cable.backends import (
     BACKENDS,
     BackendOptions,
     backend_names,
+    check_backend_options,
     create_backend,
     resolve_backend,
 )
@@ -69,6 +70,25 @@ def test_create_backend_passes_options_and_checks_result() -> None:
 def test_options_are_validated(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigurationError, match=message):
         BackendOptions(**kwargs)  # type: ignore[arg-type]
+
+
+def test_backend_checks_its_options_without_building() -> None:
+    from bt_cable.sim.scene.errors import SceneConfigError
+
+    check_backend_options("sim", BackendOptions(scene="small", cables=8))
+    with pytest.raises(SceneConfigError, match=r"preset must be one of \['default', 'small'\], "
+                                               r"got 'huge'"):
+        check_backend_options("sim", BackendOptions(scene="huge"))
+    with pytest.raises(SceneConfigError, match=r"n_cables must be an integer in 1\.\.31 with "
+                                               r"the target port empty, got 40"):
+        check_backend_options("sim", BackendOptions(cables=40, port_state="empty"))
+    with pytest.raises(BackendError, match="sim backend: unknown option"):
+        check_backend_options("sim", BackendOptions(extra={"gravity": 0}))
+    with pytest.raises(BackendError, match="needs a cell configuration"):
+        check_backend_options("hardware", BackendOptions())
+    check_backend_options("fake", BackendOptions(), TABLE)  # no check_options: accepted
+    with pytest.raises(BackendError, match="unknown backend 'moon'"):
+        check_backend_options("moon", BackendOptions())
 
 
 def test_options_to_dict_is_json() -> None:
