@@ -16,9 +16,12 @@ Threads: the tree calls `move_tool`, `servo_twist`, `stop`, `motion_state`, ... 
 swap the command under a lock and read the latest snapshot; a servo thread reads the
 controller state, detects faults (protective / emergency stop, stale data, lost link,
 program stopped, rejected or slow commands, force limit), computes the next setpoint and
-sends it. ur_rtde holds the GIL while a call blocks, so a controller that stops
-answering delays other Python threads until ur_rtde's own timeout; those calls are
-timed and reported as a fault.
+sends it. A controller that stops answering blocks the servo thread inside ur_rtde
+until ur_rtde's own timeout (4 s for servoJ); the call in flight is watched, and once it
+has taken longer than `command_timeout` the tree sees the fault (`fault()`,
+`motion_state()`) while the call is still blocked. ur_rtde 1.6.5 releases the GIL in
+that wait: with two arms on two emulators, the other arm kept streaming while one
+arm's servoJ blocked for 4 s (tests/robots/hardware/test_hw_ur_emulator.py).
 """
 
 from __future__ import annotations
@@ -279,6 +282,7 @@ class UrRtdeArm(Arm):
         self._thread: threading.Thread | None = None
         self._closed = False
         self.violations: list[SafetyViolation] = []
+        self._in_flight: tuple[str, float] | None = None  # controller call, monotonic start
         self.commands_sent = 0
         self.max_cycle_time = 0.0
 
@@ -511,6 +515,7 @@ class UrRtdeArm(Arm):
             self._stop_requested = False
 
     def motion_state(self) -> MotionState:
+        self._check_in_flight()
         with self._lock:
             if self._fault is not None:
                 return MotionState.FAULT
@@ -530,7 +535,24 @@ class UrRtdeArm(Arm):
             self._stop_requested = True
 
     def fault(self) -> Fault | None:
+        self._check_in_flight()
         return self._fault
+
+    def _check_in_flight(self) -> None:
+        """Latch a command timeout for a controller call still blocked past the limit.
+
+        Runs in the caller's thread (the tree's), so a controller that stops answering
+        is reported after `command_timeout`, not when ur_rtde gives up on the call.
+        """
+        call = self._in_flight
+        if call is None or self._fault is not None:
+            return
+        what, t0 = call
+        elapsed = time.monotonic() - t0
+        if elapsed > self.config.command_timeout:
+            self._latch(f"command timeout: {what} has not returned after {elapsed:.2f} s "
+                        f"(controller not answering)",
+                        {"elapsed": elapsed, "limit": self.config.command_timeout})
 
     def clear_fault(self) -> None:
         """Forget the latched fault and hold where the arm is (an operator decision).
@@ -576,11 +598,14 @@ class UrRtdeArm(Arm):
     def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         """Call the controller; an exception or a slow answer is a fault (returns None)."""
         t0 = time.monotonic()
+        self._in_flight = (what, t0)
         try:
             result = fn(*args)
         except Exception as exc:  # ur_rtde raises RuntimeError when the link is gone
             self._latch(f"lost link: {what} failed: {exc}", {"elapsed": time.monotonic() - t0})
             return None
+        finally:
+            self._in_flight = None
         elapsed = time.monotonic() - t0
         if elapsed > self.config.command_timeout:
             self._latch(f"command timeout: {what} took {elapsed:.2f} s (controller not "
@@ -714,8 +739,8 @@ class UrRtdeArm(Arm):
         """After a fault: stop whatever the controller still does (errors are expected).
 
         Not after a lost link, stale data or a command timeout: ur_rtde's stop commands
-        wait for the control script's answer in data that no longer comes (holding the
-        GIL for seconds); the controller's RTDE watchdog stops the arm instead, and a
+        wait for the control script's answer in data that no longer comes (blocking the
+        servo thread for seconds); the controller's RTDE watchdog stops the arm instead, and a
         streamed servoJ holds its last target until then.
         """
         fault = self._fault

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -168,6 +170,39 @@ def test_rejected_and_slow_servo_commands() -> None:
     fault = arm2.fault()
     assert fault is not None and fault.reason.startswith("command timeout: servoJ took")
     assert fault.evidence["limit"] == 0.02
+
+
+def test_a_servo_command_still_blocked_is_reported_before_it_returns() -> None:
+    """The tree sees the timeout while ur_rtde is still waiting, not when it gives up."""
+    arm, control, _, clock = make_arm(command_timeout=0.05)
+    release = threading.Event()
+    blocked = threading.Event()
+    real_servo = control.servoJ
+
+    def hanging_servo(*args: Any) -> bool:
+        blocked.set()
+        release.wait(10.0)
+        return real_servo(*args)
+
+    control.servoJ = hanging_servo  # type: ignore[method-assign]
+    cycle = threading.Thread(target=arm.servo_cycle)
+    cycle.start()
+    try:
+        assert blocked.wait(5.0)
+        assert arm.fault() is None  # not yet past the limit
+        time.sleep(0.1)
+        assert arm.motion_state() is MotionState.FAULT
+        fault = arm.fault()
+        assert fault is not None and cycle.is_alive()  # servoJ has not returned
+        assert fault.reason.startswith("command timeout: servoJ has not returned after")
+        assert fault.evidence["elapsed"] > 0.05 and fault.evidence["limit"] == 0.05
+    finally:
+        release.set()
+        cycle.join(5.0)
+    run(arm, clock, 0.01)  # once it returns, the first reason stays
+    fault = arm.fault()
+    assert fault is not None and "has not returned" in fault.reason
+    assert len(control.servo_q) == 1  # nothing streamed after the fault
 
 
 def test_wrench_is_reported_in_the_tool_frame() -> None:

@@ -222,6 +222,36 @@ def test_two_arms_on_two_loopback_addresses() -> None:
                 a.close()
 
 
+def test_one_hung_controller_does_not_stall_the_other_arm() -> None:
+    """Arm A's servoJ blocks in ur_rtde for 4 s; arm B keeps streaming, A reports early."""
+    with EmulatorProcess("127.0.0.31", q_init=Q_HOME) as emu_a, \
+            EmulatorProcess("127.0.0.32", q_init=Q_HOME) as emu_b:
+        a, b = connect_arm("127.0.0.31"), connect_arm("127.0.0.32")
+        try:
+            start_long_move(a)
+            target_b = start_long_move(b)
+            emu_a.call("hang_script", True)
+            start = time.monotonic()
+            sent, last_change, longest_gap = b.commands_sent, start, 0.0
+            while a.fault() is None and time.monotonic() - start < TIMEOUT:
+                time.sleep(0.005)
+                now = time.monotonic()
+                if b.commands_sent != sent:
+                    sent, last_change = b.commands_sent, now
+                longest_gap = max(longest_gap, now - last_change)
+            fault = a.fault()
+            assert fault is not None
+            # Seen by the tree while servoJ is still blocked (ur_rtde waits 4 s; limit 2 s).
+            assert fault.reason.startswith("command timeout: servoJ has not returned"), fault
+            assert longest_gap < 1.0  # B's stream never stopped for long (4 s if it had)
+            assert wait_until(lambda: b.motion_state() is MotionState.REACHED), b.fault()
+            assert b.fault() is None  # B finishes its move while A stays hung
+            assert emulator_tcp(emu_b).error_to(target_b)[0] < 3e-3
+        finally:
+            a.close()
+            b.close()
+
+
 def test_emulator_program_serves_and_rejects_bad_hosts(capsys: pytest.CaptureFixture[str]
                                                        ) -> None:
     from bt_cable.robots.hardware.emulator.__main__ import main
