@@ -53,5 +53,10 @@ class BackendError(BtCableError):
     """A backend could not be created, set up or driven."""
 
 
+class RecoveryError(BackendError):
+    """An arm's fault cannot be cleared from software; the message says what a person
+    has to do (release the e-stop, restore the link)."""
+
+
 class ConfigurationError(BtCableError):
     """A command-line or configuration value is invalid."""

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from bt_cable.errors import RecoveryError
 from bt_cable.robots.pose import Pose
 
 Array = npt.NDArray[np.float64]
@@ -116,7 +117,27 @@ class Arm(abc.ABC):
 
     @abc.abstractmethod
     def fault(self) -> Fault | None:
-        """Why the arm cannot move (protective stop, lost link, IK infeasible), or None."""
+        """Why the arm cannot move (protective stop, lost link, IK infeasible), or None.
+
+        A fault latches: the arm ignores motion commands until `recover()`.
+        """
+
+    def recover(self) -> bool:
+        """Clear the latched fault so that the arm takes commands again, holding where it is.
+
+        Not blocking for long: returns True once the arm is ready (at once without a
+        fault), False while recovery must wait (a UR controller unlocks a protective
+        stop only 5 s after it happened); call it again on a later tick. Whether to
+        recover is the caller's decision (the `RecoverArm` leaf asks the operator).
+
+        Raises:
+            RecoveryError: The fault cannot be cleared from software (an emergency stop,
+                a lost link); the message says what a person has to do.
+        """
+        fault = self.fault()
+        if fault is None:
+            return True
+        raise RecoveryError(f"{self.name}: this arm cannot clear its faults ({fault.reason})")
 
 
 class ChopstickTool(abc.ABC):

@@ -235,6 +235,15 @@ class SimArm(Arm):
     def fault(self) -> Fault | None:
         return self._fault
 
+    def recover(self) -> bool:
+        """Clear the fault and hold the measured joints (every sim fault is recoverable:
+        the physics goes on, and a load that persists stops the arm again)."""
+        if self._fault is not None:
+            self._fault = None
+            self._cable_since = None
+            self.stop()
+        return True
+
     def check_protective_stop(self) -> None:
         """Stop with a fault when the wrist force exceeds the protective-stop limit."""
         if self._fault is not None:

@@ -393,6 +393,13 @@ class EnvelopeGuardedArm(Arm):
         """Forget the latched safety fault (an operator decision)."""
         self._state.fault = None
 
+    def recover(self) -> bool:
+        """Recover the wrapped arm first, then forget the envelope's own fault."""
+        if not self.arm.recover():
+            return False
+        self._state.fault = None
+        return True
+
     def _reject(self, violation: SafetyViolation) -> None:
         self._state.violations.append(violation)
         if self._state.fault is None:

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from bt_cable.errors import BackendError, ConfigurationError
+from bt_cable.errors import BackendError, ConfigurationError, RecoveryError
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Clock, Fault, MotionState
@@ -68,6 +68,9 @@ _UNREACHABLE_FAULTS = ("lost link", "stale data", "command timeout")
 #: Streamed setpoints keep their TCP speed below this fraction of the envelope's limit.
 SPEED_MARGIN = 0.95
 
+
+#: How many times `recover()` asks a re-uploaded script to set its watchdog.
+_WATCHDOG_ATTEMPTS = 3
 
 _REFUSAL_GRACE = 0.1
 """How long a refused servoJ waits for the controller state to explain the refusal [s]."""
@@ -115,6 +118,9 @@ class UrArmConfig:
             emulator; False when the script is started some other way).
         connect_timeout: How long to wait for the first fresh data package [s].
         command_timeout: A controller call taking longer than this is a fault [s].
+        protective_unlock_delay: `recover()` unlocks a protective stop this long after
+            the arm saw it, on the controller's clock [s] (UR controllers refuse before
+            5 s).
     """
 
     name: str
@@ -133,6 +139,7 @@ class UrArmConfig:
     upload_script: bool = True
     connect_timeout: float = 10.0
     command_timeout: float = 0.5
+    protective_unlock_delay: float = 5.0
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -145,7 +152,7 @@ class UrArmConfig:
                 raise ConfigurationError(f"UrArmConfig {self.name}: {what} must be a Pose, got "
                                          f"{type(getattr(self, what)).__name__}")
         positive = ("frequency_hz", "stale_timeout", "watchdog_min_hz", "stop_deceleration",
-                    "connect_timeout", "command_timeout")
+                    "connect_timeout", "command_timeout", "protective_unlock_delay")
         for what in positive:
             value = getattr(self, what)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
@@ -198,6 +205,19 @@ def default_control_factory(config: UrArmConfig) -> Any:
     return cls(config.host, config.frequency_hz, flags)
 
 
+DashboardFactory = Callable[[UrArmConfig], Any]
+"""Makes a connected dashboard client (default: `dashboard_client.DashboardClient`)."""
+
+
+def default_dashboard_factory(config: UrArmConfig) -> Any:
+    """The real `DashboardClient` (port 29999), connected."""
+    import dashboard_client
+
+    client = dashboard_client.DashboardClient(config.host)
+    client.connect()
+    return client
+
+
 class _Mode(Enum):
     HOLD = "hold"
     PATH = "path"
@@ -236,6 +256,8 @@ class UrRtdeArm(Arm):
         control_factory: Makes the control interface from the config (tests inject a
             fake); default the real `RTDEControlInterface`.
         receive_factory: Likewise for the receive interface.
+        dashboard_factory: Makes the dashboard client `recover()` unlocks protective
+            stops with (connected on first use); default the real `DashboardClient`.
         autostart: Start the servo thread (False: the caller runs `servo_cycle()`, for
             deterministic tests and offline checks).
 
@@ -246,6 +268,7 @@ class UrRtdeArm(Arm):
     def __init__(self, config: UrArmConfig, envelope: SafetyEnvelope, clock: Clock, *,
                  control_factory: ControlFactory | None = None,
                  receive_factory: ReceiveFactory | None = None,
+                 dashboard_factory: DashboardFactory | None = None,
                  autostart: bool = True) -> None:
         if not isinstance(config, UrArmConfig):
             raise ConfigurationError(f"UrRtdeArm: config must be UrArmConfig, got "
@@ -283,6 +306,11 @@ class UrRtdeArm(Arm):
         self._closed = False
         self.violations: list[SafetyViolation] = []
         self._in_flight: tuple[str, float] | None = None  # controller call, monotonic start
+        self._fault_controller_time = 0.0  # controller timestamp when the fault latched
+        self._watchdog_pending = False  # a re-uploaded script still needs its watchdog
+        self._watchdog_refusals = 0
+        self._dashboard_factory = dashboard_factory or default_dashboard_factory
+        self._dashboard: Any = None
         self.commands_sent = 0
         self.max_cycle_time = 0.0
 
@@ -390,6 +418,12 @@ class UrRtdeArm(Arm):
             except Exception as exc:
                 log.debug("%s: servoStop: %s", self.name, exc)
         self._disconnect_all(stop_script=healthy)
+        if self._dashboard is not None:
+            try:
+                self._dashboard.disconnect()
+            except Exception as exc:
+                log.debug("%s: dashboard disconnect: %s", self.name, exc)
+            self._dashboard = None
 
     # -- Arm interface ------------------------------------------------------------------
     def tool_pose(self) -> Pose:
@@ -570,6 +604,78 @@ class UrRtdeArm(Arm):
             self._q_prev_cmd = self._q_cmd.copy()
             self._last_ts_change = time.monotonic()
 
+    def recover(self) -> bool:
+        """Bring the arm back after a fault, one step per call (see `Arm.recover`).
+
+        A protective stop is unlocked over the dashboard once `protective_unlock_delay`
+        has passed since it happened; a stopped control script (after the unlock, or
+        after the RTDE watchdog fired) is uploaded again and the watchdog set again;
+        then the fault is cleared and the arm holds where it is. Each call does at most
+        one of these and returns False until the arm is ready.
+
+        Raises:
+            RecoveryError: An emergency stop (a person must release it and power the arm
+                on at the pendant), a lost link, stale data or a command timeout (the
+                connection is gone: restart the run), or a step the controller refused.
+        """
+        fault = self._fault
+        if fault is None:
+            return True
+        where = f"{self.name} ({self.config.host})"
+        if fault.reason.startswith("emergency stop"):
+            raise RecoveryError(f"{where}: emergency stop: release the e-stop, power the arm "
+                                f"on and release the brakes at the pendant, then restart the "
+                                f"run")
+        if fault.reason.startswith(_UNREACHABLE_FAULTS):
+            raise RecoveryError(f"{where}: {fault.reason}: the controller connection is "
+                                f"gone; check the cable and the controller, then restart the "
+                                f"run")
+        rc = self._receive
+        try:
+            if rc.isEmergencyStopped():
+                raise RecoveryError(f"{where}: emergency stop pressed: release it at the "
+                                    f"pendant, then restart the run")
+            if rc.isProtectiveStopped():
+                # On the controller's clock: the rule is the controller's.
+                stopped_for = float(rc.getTimestamp()) - self._fault_controller_time
+                if stopped_for < self.config.protective_unlock_delay:
+                    return False
+                if self._dashboard is None:
+                    self._dashboard = self._dashboard_factory(self.config)
+                try:
+                    self._dashboard.unlockProtectiveStop()
+                except RuntimeError as exc:  # ur_rtde raises with the controller's answer
+                    if "until 5s" in str(exc):
+                        return False  # not yet after all: ask again later
+                    raise RecoveryError(f"{where}: the controller refused to unlock the "
+                                        f"protective stop: {exc}") from exc
+                log.info("%s: protective stop unlocked", self.name)
+                return False  # the unlock shows in the next data packages
+            if not int(rc.getRobotStatus()) & _PROGRAM_RUNNING_BIT:
+                if not self._control.reuploadScript():
+                    raise RecoveryError(f"{where}: the control script did not start again")
+                self._watchdog_pending = True
+                self._watchdog_refusals = 0
+                return False
+            if self._watchdog_pending:  # a new script: its RTDE watchdog is set again
+                if not self._control.setWatchdog(self.config.watchdog_min_hz):
+                    # The new script may not take commands yet: ask again a few times.
+                    self._watchdog_refusals += 1
+                    if self._watchdog_refusals >= _WATCHDOG_ATTEMPTS:
+                        raise RecoveryError(f"{where}: the controller refused setWatchdog "
+                                            f"{self._watchdog_refusals} times after the "
+                                            f"control script was uploaded again")
+                    return False
+                self._watchdog_pending = False
+        except RecoveryError:
+            raise
+        except Exception as exc:  # ur_rtde / dashboard errors: the link or the controller
+            raise RecoveryError(f"{where}: recovery failed: {type(exc).__name__}: {exc}") \
+                from exc
+        log.info("%s: recovered from: %s", self.name, fault.reason)
+        self.clear_fault()
+        return True
+
     def servo_cycle(self) -> None:
         """Run one servo cycle now (what the servo thread does every period)."""
         if self._thread is not None:
@@ -592,6 +698,7 @@ class UrRtdeArm(Arm):
             if self._fault is None:
                 evidence = {**evidence, "time": self.clock.now()}
                 self._fault = Fault(reason, evidence)
+                self._fault_controller_time = self._last_ts
                 log.warning("%s: fault: %s %s", self.name, reason, evidence)
             self._mode = _Mode.STOPPING
 

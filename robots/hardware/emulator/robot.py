@@ -43,6 +43,8 @@ DT = 0.002
 #: Acceleration of servo and speed commands and of safety stops [rad/s^2].
 SERVO_ACCELERATION = 20.0
 SAFETY_STOP_DECELERATION = 10.0
+#: A protective stop can be unlocked this long after it happened [s] (UR rule).
+PROTECTIVE_UNLOCK_DELAY = 5.0
 
 # Script state values in output_int_register_0.
 SCRIPT_READY = 1
@@ -179,6 +181,7 @@ class ControllerModel:
         self.powered = True
         self.brakes_released = True
         self.safety_mode = SAFETY_MODE_NORMAL
+        self.protective_stop_time = -math.inf  # controller time of the last protective stop
         self.script_hung = False
         self.events: list[Event] = []
         self.remote_control = True
@@ -266,6 +269,7 @@ class ControllerModel:
     def protective_stop(self, why: str) -> None:
         with self.lock:
             self.safety_mode = SAFETY_MODE_PROTECTIVE_STOP
+            self.protective_stop_time = self.time
             if self.program_running:
                 self.runtime_state = RUNTIME_PAUSED
             self._begin_stop(SAFETY_STOP_DECELERATION)
@@ -281,8 +285,11 @@ class ControllerModel:
             self.log("emergency_stop", why)
 
     def unlock_protective_stop(self) -> bool:
+        """Unlock as the dashboard's "unlock protective stop" does: refused unless in a
+        protective stop for at least PROTECTIVE_UNLOCK_DELAY (controller time)."""
         with self.lock:
-            if self.safety_mode != SAFETY_MODE_PROTECTIVE_STOP:
+            if self.safety_mode != SAFETY_MODE_PROTECTIVE_STOP or \
+                    self.time - self.protective_stop_time < PROTECTIVE_UNLOCK_DELAY:
                 return False
             self.safety_mode = SAFETY_MODE_NORMAL
             self.program_running = False

@@ -16,7 +16,6 @@ from bt_cable.robots.hardware.emulator.robot import (
     RUNTIME_PAUSED,
     RUNTIME_PLAYING,
     SAFETY_MODE_NORMAL,
-    SAFETY_MODE_PROTECTIVE_STOP,
     ControllerModel,
 )
 
@@ -349,8 +348,7 @@ class DashboardServer(_Server):
                 m.brakes_released = True
                 return "Brake releasing", False
             if low == "unlock protective stop":
-                if m.safety_mode == SAFETY_MODE_PROTECTIVE_STOP:
-                    m.unlock_protective_stop()
+                if m.unlock_protective_stop():
                     return "Protective stop releasing", False
                 return "Cannot unlock protective stop until 5s after occurrence. Always " \
                     "inspect cause of protective stop before unlocking", False

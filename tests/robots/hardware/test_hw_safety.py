@@ -197,6 +197,11 @@ def test_guarded_arm_forwards_valid_and_stops_on_violation() -> None:
     arm.clear_fault()
     arm.move_tool(target, linear_speed=0.1, angular_speed=0.5)
     assert len(inner.commands) == 2
+    # recover(): the wrapped arm first (it has no fault here), then the guard's own.
+    arm.move_tool(Pose.from_translation([0.3, 0.1, 1.4]), linear_speed=0.1, angular_speed=0.5)
+    assert arm.fault() is not None and arm.recover() and arm.fault() is None
+    arm.move_tool(target, linear_speed=0.1, angular_speed=0.5)
+    assert len(inner.commands) == 3
 
 
 def test_guarded_arm_monitors_wrench_and_measured_pose() -> None:

@@ -9,9 +9,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ur_arm_fakes import LIMITS, Q_HOME, FakeControl, FakeReceive, ManualClock, arm_config
+from ur_arm_fakes import (
+    LIMITS,
+    Q_HOME,
+    FakeControl,
+    FakeDashboard,
+    FakeReceive,
+    ManualClock,
+    arm_config,
+)
 
-from bt_cable.errors import ConfigurationError
+from bt_cable.errors import ConfigurationError, RecoveryError
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import ArmConnectionError, UrRtdeArm
 from bt_cable.robots.ik.diff_ik import DiffIK
@@ -22,14 +30,22 @@ from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
 DT = 0.002
 
 
-def make_arm(clock: ManualClock | None = None, **overrides: object
-             ) -> tuple[UrRtdeArm, FakeControl, FakeReceive, ManualClock]:
+def make_arm(clock: ManualClock | None = None, dashboard: list[FakeDashboard] | None = None,
+             **overrides: object) -> tuple[UrRtdeArm, FakeControl, FakeReceive, ManualClock]:
     control = FakeControl()
     receive = FakeReceive(control=control)
+    control.receive = receive
     clock = clock or ManualClock()
+
+    def connect_dashboard(config: object) -> FakeDashboard:
+        client = FakeDashboard(receive)
+        if dashboard is not None:
+            dashboard.append(client)
+        return client
+
     arm = UrRtdeArm(arm_config(**overrides), SafetyEnvelope(LIMITS), clock,
                     control_factory=lambda c: control, receive_factory=lambda c: receive,
-                    autostart=False)
+                    dashboard_factory=connect_dashboard, autostart=False)
     return arm, control, receive, clock
 
 
@@ -203,6 +219,71 @@ def test_a_servo_command_still_blocked_is_reported_before_it_returns() -> None:
     fault = arm.fault()
     assert fault is not None and "has not returned" in fault.reason
     assert len(control.servo_q) == 1  # nothing streamed after the fault
+
+
+def recover_until_ready(arm: UrRtdeArm, clock: ManualClock, limit: float = 2.0) -> int:
+    """Call recover() between servo cycles until it says ready; the number of calls."""
+    calls = 0
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        calls += 1
+        if arm.recover():
+            return calls
+        run(arm, clock, 0.004)
+        time.sleep(0.005)
+    raise AssertionError(f"not recovered after {calls} calls: {arm.fault()}")
+
+
+def test_recover_unlocks_a_protective_stop_after_the_delay_and_restarts_the_script() -> None:
+    clients: list[FakeDashboard] = []
+    arm, control, receive, clock = make_arm(dashboard=clients, protective_unlock_delay=0.2)
+    assert arm.recover()  # no fault: ready at once, nothing sent
+    assert not clients and "reuploadScript" not in control.calls
+    arm.servo_twist(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.02)
+    receive.protective = True
+    run(arm, clock, 0.01)
+    assert arm.fault() is not None and arm.fault().reason == "protective stop"
+    t_fault = receive.timestamp  # the delay runs on the controller's clock
+    assert not arm.recover() and not clients  # too early: the controller would refuse
+    recover_until_ready(arm, clock)
+    assert receive.timestamp - t_fault >= 0.2
+    assert clients[0].answers == ["Protective stop releasing"]
+    assert control.calls.count("reuploadScript") == 1 and control.watchdog_hz == 2.0
+    assert arm.fault() is None and arm.motion_state() is MotionState.IDLE
+    n = len(control.servo_q)
+    arm.servo_twist(np.array([0.0, 0.02, 0.0, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.02)
+    assert len(control.servo_q) > n  # streaming again
+    arm.close()
+    assert clients[0].answers[-1] == "disconnect"
+
+
+def test_recover_restarts_a_stopped_script_and_clears_software_faults() -> None:
+    arm, control, receive, clock = make_arm()
+    receive.program_running = False  # the RTDE watchdog fired
+    run(arm, clock, 0.01)
+    assert arm.fault() is not None and "control script not running" in arm.fault().reason
+    recover_until_ready(arm, clock)
+    assert control.calls.count("reuploadScript") == 1 and arm.fault() is None
+    arm.move_tool(Pose.from_translation([0.2, 0.2, 1.5]), linear_speed=0.1, angular_speed=0.5)
+    assert "workspace" in arm.fault().reason
+    assert arm.recover() and arm.fault() is None  # the script still runs: just cleared
+    assert control.calls.count("reuploadScript") == 1
+
+
+@pytest.mark.parametrize(("inject", "message"), [
+    (lambda r: setattr(r, "emergency", True), "release the e-stop"),
+    (lambda r: setattr(r, "connected", False), "the controller connection is gone"),
+])
+def test_recover_refuses_what_software_cannot_clear(inject: object, message: str) -> None:
+    arm, _, receive, clock = make_arm()
+    run(arm, clock, 0.01)
+    inject(receive)  # type: ignore[operator]
+    run(arm, clock, 0.01)
+    with pytest.raises(RecoveryError, match=message):
+        arm.recover()
+    assert arm.fault() is not None
 
 
 def test_wrench_is_reported_in_the_tool_frame() -> None:

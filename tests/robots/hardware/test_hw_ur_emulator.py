@@ -165,6 +165,35 @@ def test_safety_stops_are_faults(emulator: EmulatorProcess, inject: str, reason:
         arm.close()
 
 
+@pytest.mark.parametrize("emulator", ["127.0.0.33"], indirect=True)
+def test_recover_after_a_protective_stop_then_move_again(emulator: EmulatorProcess) -> None:
+    """Unlocked over the real dashboard client 5 s after the stop, script re-uploaded."""
+    arm = connect_arm("127.0.0.33")
+    try:
+        start_long_move(arm)
+        emulator.call("protective_stop", "test: cable snag")
+        check_fault(arm, "protective stop")
+        assert_frozen(emulator)
+        stopped_at = time.monotonic()
+        assert not arm.recover()  # within 5 s: not even asked (the controller refuses)
+        db = dashboard_client.DashboardClient("127.0.0.33")
+        db.connect()
+        with pytest.raises(RuntimeError, match="Cannot unlock protective stop until 5s"):
+            db.unlockProtectiveStop()  # the controller's rule, as the emulator keeps it
+        db.disconnect()
+        assert not any(e.detail == "unlocked" for e in emulator.events("protective_stop"))
+        assert wait_until(arm.recover)
+        assert time.monotonic() - stopped_at >= 5.0 - 0.5  # the stop was seen a bit late
+        assert any(e.detail == "unlocked" for e in emulator.events("protective_stop"))
+        assert arm.fault() is None
+        target = arm.tool_pose().translated_local([0.0, 0.0, 0.02])
+        arm.move_tool(target, linear_speed=0.05, angular_speed=0.5)
+        assert wait_until(lambda: arm.motion_state() is MotionState.REACHED), arm.fault()
+        assert emulator_tcp(emulator).error_to(target)[0] < 3e-3
+    finally:
+        arm.close()
+
+
 @pytest.mark.parametrize("emulator", ["127.0.0.26"], indirect=True)
 def test_controller_not_answering_is_a_command_timeout(emulator: EmulatorProcess) -> None:
     arm = connect_arm("127.0.0.26")

@@ -104,6 +104,7 @@ class FakeControl:
     servo_delay: float = 0.0
     watchdog_hz: float | None = None
     kicks: int = 0
+    receive: FakeReceive | None = None  # whose script runs again after reuploadScript
 
     def setWatchdog(self, min_frequency: float) -> bool:
         self.watchdog_hz = min_frequency
@@ -131,8 +132,33 @@ class FakeControl:
     def stopScript(self) -> None:
         self.calls.append("stopScript")
 
+    def reuploadScript(self) -> bool:
+        self.calls.append("reuploadScript")
+        if self.receive is not None:
+            self.receive.program_running = True
+        return True
+
     def disconnect(self) -> None:
         self.calls.append("disconnect")
+
+
+@dataclass
+class FakeDashboard:
+    """DashboardClient: unlocking a protective stop stops the program, as on a UR."""
+
+    receive: FakeReceive
+    answers: list[str] = field(default_factory=list)
+
+    def unlockProtectiveStop(self) -> None:
+        if not self.receive.protective:  # ur_rtde raises with the controller's answer
+            raise RuntimeError("Unlock protective stop failure: Cannot unlock protective "
+                               "stop until 5s after occurrence")
+        self.receive.protective = False
+        self.receive.program_running = False
+        self.answers.append("Protective stop releasing")
+
+    def disconnect(self) -> None:
+        self.answers.append("disconnect")
 
 
 def fake_pair() -> tuple[FakeControl, FakeReceive]:
