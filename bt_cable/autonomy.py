@@ -43,6 +43,7 @@ AUTONOMY_CHOICES = tuple(level.name.lower() for level in AutonomyLevel)
 LEAF_LEVELS: dict[str, AutonomyLevel] = {
     "IsPortClear": AutonomyLevel.OFF,
     "EscalateToOperator": AutonomyLevel.OFF,
+    "RecoverArm": AutonomyLevel.OFF,  # asks its own question, naming the fault
     "MoveToPort": AutonomyLevel.HIGH,
     "Insert": AutonomyLevel.HIGH,
     "Rotate": AutonomyLevel.HIGH,

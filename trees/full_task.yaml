@@ -32,6 +32,9 @@ root:
                   sequence:
                     name: P4AndCheck
                     children:
+                      # A fault of the previous attempt (a protective stop in the cables):
+                      # the operator inspects and decides; no fault, no question.
+                      - RecoverArm: {arm: chopstick}
                       - include:
                           file: p4_empty.yaml
                           params:
@@ -57,6 +60,7 @@ root:
             - sequence:
                 name: FallBackToP3
                 children:
+                  - RecoverArm: {arm: chopstick}
                   - include:
                       file: p3_empty.yaml
                       params:

@@ -14,6 +14,7 @@ from bt_cable.leaves.gripper_motion import (
 )
 from bt_cable.leaves.insertion import Align, Approach, InsertTransceiver, Search
 from bt_cable.leaves.prongs import Close, Open
+from bt_cable.leaves.recover import RecoverArm
 
 __all__ = [
     "Align",
@@ -27,6 +28,7 @@ __all__ = [
     "MoveToPort",
     "MoveToPreInsert",
     "Open",
+    "RecoverArm",
     "ReleaseTransceiver",
     "RetractGripper",
     "Rotate",

@@ -15,6 +15,7 @@ from bt_cable.language.loader import load_tree
 from bt_cable.leaf import Leaf
 from bt_cable.leaves import chopstick
 from bt_cable.operator import ScriptedOperator
+from bt_cable.robots.interface import Fault
 
 TREES = importlib.resources.files("bt_cable.trees")
 POLICIES = {
@@ -103,6 +104,32 @@ def test_full_task_retries_with_varied_comb_then_falls_back_then_asks(
     assert lengths == [(pytest.approx(0.05), "left"), (pytest.approx(0.06), "left"),
                        (pytest.approx(0.06), "right"), (pytest.approx(0.06), "right")]
     assert len(operator.questions) == 1 and cell.camera.captures == 7
+
+
+def test_full_task_recovers_the_chopstick_arm_once_the_operator_agrees(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    cell = FakeCell()
+    original = chopstick.Comb.plan
+    stop = Fault("protective stop", {"safety_mode": 3.0})
+
+    def stopped_in_the_first_comb(self: chopstick.Comb, start: Any) -> Any:
+        if not cell.chopstick_arm.recover_steps and "recover" not in \
+                cell.chopstick_arm.commands:
+            cell.chopstick_arm.inject_fault(stop)
+            cell.chopstick_arm.recover_steps = [False, True]  # the 5 s unlock rule, then ready
+        return original(self, start)
+
+    monkeypatch.setattr(chopstick.Comb, "plan", stopped_in_the_first_comb)
+    operator = ScriptedOperator(["continue"])
+    root, leaves = run_tree("full_task", cell, {"comb.length": "5cm"}, operator)
+    assert root.status == py_trees.common.Status.SUCCESS
+    assert len(operator.questions) == 1
+    assert "The chopstick arm stopped: protective stop." in operator.questions[0]
+    recovered = [leaf for leaf in leaves if leaf.NODE_TYPE == "RecoverArm"]
+    assert [leaf.outcome.reason for leaf in recovered] == \
+        ["chopstick arm recovered from: protective stop"]  # the last activation is kept
+    assert cell.chopstick_arm.commands.count("recover") == 2
+    assert cell.chopstick_arm.fault() is None and not cell.gripper.is_holding()
 
 
 def test_full_task_aborts_when_nobody_helps() -> None:

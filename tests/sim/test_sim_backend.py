@@ -7,7 +7,10 @@ import pytest
 
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError
+from bt_cable.leaf import Status
+from bt_cable.leaves import RecoverArm
 from bt_cable.robots.interface import MotionState
+from bt_cable.robots.pose import Pose
 from bt_cable.sim.backend import SimCell, create_backend
 
 pytestmark = pytest.mark.sim
@@ -87,6 +90,28 @@ def test_wrench_reads_the_push_against_the_switch_face() -> None:
     wrench = arm.wrench_tool()
     assert wrench[2] < -2.0  # the face pushes the tool back along -z
     assert arm.fault() is None
+
+
+def test_a_faulted_arm_ignores_motion_until_recovered_by_the_leaf() -> None:
+    cell = _small(seed=3, cables=1)
+    arm = cell.chopstick_arm
+    arm.move_tool_joint_space(Pose.from_translation([3.0, 0.0, 0.3]), linear_speed=0.1,
+                              angular_speed=0.5)  # out of reach
+    fault = arm.fault()
+    assert fault is not None and fault.reason == "IK: joint-space target unreachable"
+    target = cell.pose_in_front_of_port(0.15)
+    arm.move_tool(target, linear_speed=0.25, angular_speed=1.5)
+    cell.advance(0.5)
+    assert arm.motion_state() is MotionState.FAULT  # latched: the move was not executed
+    leaf = RecoverArm("RecoverArm", {"ask": False})
+    leaf.setup(robot=cell)
+    leaf.tick_once()
+    assert leaf.status == Status.SUCCESS
+    assert leaf.outcome.reason == ("chopstick arm recovered from: IK: joint-space target "
+                                   "unreachable")
+    assert arm.fault() is None and arm.motion_state() is MotionState.IDLE
+    arm.move_tool(target, linear_speed=0.25, angular_speed=1.5)
+    assert _run_until_reached(cell, "chopstick_arm", 8.0) is MotionState.REACHED
 
 
 def test_camera_sees_cables_and_gives_its_geometry(cell: SimCell) -> None:

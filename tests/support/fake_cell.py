@@ -143,6 +143,9 @@ class FakeArm(Arm):
         self._fault: Fault | None = None
         self._stall_after: float | None = None
         self._travelled = 0.0
+        # What recover() answers while faulted, in turn: False (not yet), True (cleared),
+        # or an exception to raise; empty: the interface's default (cannot recover).
+        self.recover_steps: list[bool | BaseException] = []
 
     # -- Arm --------------------------------------------------------------------------
     def tool_pose(self) -> Pose:
@@ -196,6 +199,17 @@ class FakeArm(Arm):
 
     def fault(self) -> Fault | None:
         return self._fault
+
+    def recover(self) -> bool:
+        self.commands.append("recover")
+        if self._fault is None or not self.recover_steps:
+            return super().recover()
+        step = self.recover_steps.pop(0)
+        if isinstance(step, BaseException):
+            raise step
+        if step:
+            self.clear_fault()
+        return step
 
     # -- scripting ----------------------------------------------------------------------
     def set_pose(self, pose: Pose) -> None:
