@@ -113,5 +113,12 @@ root:
       - sequence:
           name: WithdrawChopstick
           children:
-            - Close
+            # A cable pinched between the closing prongs (it happens after the insertion):
+            # open a little to let it go, back out, and close outside the cables.
+            - fallback:
+                name: CloseOrLetGo
+                children:
+                  - Close
+                  - Open: {name: LetGo, angle: 10 deg}
             - Withdraw: {distance: 12 cm}
+            - Close: {name: CloseOutside}

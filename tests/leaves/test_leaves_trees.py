@@ -132,6 +132,26 @@ def test_full_task_recovers_the_chopstick_arm_once_the_operator_agrees(
     assert cell.chopstick_arm.fault() is None and not cell.gripper.is_holding()
 
 
+def test_full_task_lets_a_pinched_cable_go_before_withdrawing() -> None:
+    cell = FakeCell()
+    release = cell.gripper.release
+
+    def release_then_pinch() -> None:  # the prongs will close on a cable after insertion
+        release()
+        cell.chopstick.pinch_at = np.radians(3.8)
+
+    cell.gripper.release = release_then_pinch  # type: ignore[method-assign]
+    root, leaves = run_tree("full_task", cell, {"comb.length": "5cm"})
+    assert root.status == py_trees.common.Status.SUCCESS
+    by_name = {leaf.name: leaf for leaf in leaves}
+    assert by_name["Close"].outcome.reason.startswith("Close stalled at 3.8 deg")
+    assert by_name["LetGo"].outcome.status == py_trees.common.Status.SUCCESS
+    assert by_name["CloseOutside"].outcome.status == py_trees.common.Status.SUCCESS
+    assert cell.chopstick.opening() < np.radians(1.0)
+    tip = cell.port_pose.inverse().apply(cell.chopstick_arm.tool_pose().translation)
+    assert tip[2] < -0.12  # backed out of the cables before closing
+
+
 def test_full_task_aborts_when_nobody_helps() -> None:
     cell = FakeCell()
     cell.camera.cable_mask = np.ones((240, 320), dtype=bool)

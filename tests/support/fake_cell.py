@@ -276,6 +276,8 @@ class FakeChopstick(ChopstickTool):
 
     Attributes:
         resist_at: Opening [rad] beyond which cables stop the prongs, or None.
+        pinch_at: Opening [rad] below which a cable pinched between the prongs stops
+            them closing, or None; opening them again lets the cable go.
     """
 
     def __init__(self, prong_length: float = 0.15) -> None:
@@ -285,11 +287,14 @@ class FakeChopstick(ChopstickTool):
         self._speed = 0.0
         self._fault: Fault | None = None
         self.resist_at: float | None = None
+        self.pinch_at: float | None = None
         self.commands: list[tuple[float, float]] = []
 
     def set_opening(self, angle: float, *, speed: float) -> None:
         if not speed > 0.0:
             raise BackendError(f"chopstick speed must be > 0 rad/s, got {speed}")
+        if self.pinch_at is not None and angle > self._opening:
+            self.pinch_at = None
         self.commands.append((angle, speed))
         self._target, self._speed = angle, speed
 
@@ -313,6 +318,8 @@ class FakeChopstick(ChopstickTool):
         new = self._opening + step
         if self.resist_at is not None and step > 0.0:
             new = min(new, max(self.resist_at, self._opening))
+        if self.pinch_at is not None and step < 0.0:
+            new = max(new, min(self.pinch_at, self._opening))
         self._opening = new
 
 
