@@ -62,7 +62,10 @@ def read_sweep_file(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigurationError(f"cannot read sweep file {path}: {exc}") from exc
     except yaml.YAMLError as exc:
-        raise ConfigurationError(f"{path}: invalid YAML: {exc}") from exc
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigurationError(f"{where}: invalid YAML: {problem}") from exc
     if not isinstance(data, dict):
         raise ConfigurationError(f"{path}: expected a mapping of sweep settings")
     if data.get("bt_eval") != FORMAT_VERSION:

@@ -73,6 +73,10 @@ def test_sweep_file_is_validated_with_named_keys(tmp_path: Path) -> None:
     path.write_text("trees: [p1_empty]\n")
     with pytest.raises(ConfigurationError, match="expected `bt_eval: 1`"):
         read_sweep_file(path)
+    path.write_text("bt_eval: 1\ntrees: [p1_empty\nseeds: 3\n")
+    with pytest.raises(ConfigurationError,
+                       match=r"s\.yaml:3:6: invalid YAML: expected ',' or '\]', but got ':'$"):
+        read_sweep_file(path)
     with pytest.raises(ConfigurationError, match="env_classes: unknown 'messy'"):
         sweep_from_mapping({"trees": ["p1_empty"], "env_classes": ["messy"]})
     with pytest.raises(ConfigurationError, match=r"clearance\.threshold"):
