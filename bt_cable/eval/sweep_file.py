@@ -39,6 +39,7 @@ from bt_cable.eval.sweep import (
     load_tree_task,
     parse_seeds,
 )
+from bt_cable.language.yaml_source import error_location
 from bt_cable.params import Dimension, parse_quantity
 
 FORMAT_VERSION = 1
@@ -62,10 +63,9 @@ def read_sweep_file(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigurationError(f"cannot read sweep file {path}: {exc}") from exc
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigurationError(f"{where}: invalid YAML: {problem}") from exc
+        raise ConfigurationError(f"{error_location(exc, str(path))}: invalid YAML: "
+                                 f"{problem}") from exc
     if not isinstance(data, dict):
         raise ConfigurationError(f"{path}: expected a mapping of sweep settings")
     if data.get("bt_eval") != FORMAT_VERSION:

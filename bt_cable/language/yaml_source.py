@@ -132,6 +132,12 @@ class _Converter:
         raise TypeError(f"unexpected yaml node {type(node).__name__}")  # pragma: no cover
 
 
+def error_location(error: yaml.YAMLError, file: str) -> Location:
+    """Where a YAML error is: its problem mark, else its context mark, else line 1."""
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    return _loc(file, mark) if mark is not None else Location(file, 1, 1)
+
+
 def parse_yaml(text: str, file: str) -> tuple[YNode | None, list[Diagnostic]]:
     """Parse one YAML document.
 
@@ -146,8 +152,7 @@ def parse_yaml(text: str, file: str) -> tuple[YNode | None, list[Diagnostic]]:
     try:
         composed = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as error:
-        mark = error.problem_mark or error.context_mark
-        loc = _loc(file, mark) if mark is not None else Location(file, 1, 1)
+        loc = error_location(error, file)
         message = f"invalid YAML: {error.problem or error.context}"
         if error.context and error.problem and error.problem.startswith("but "):
             message = f"invalid YAML: {error.context}, {error.problem}"
