@@ -113,6 +113,12 @@ class Leaf(py_trees.behaviour.Behaviour):
     def now(self) -> float:
         return self.robot.clock.now()
 
+    @property
+    def node_path(self) -> str:
+        """The leaf's path in the built tree (its name when built by hand)."""
+        meta = getattr(self, "bt_meta", None)
+        return meta.path if meta is not None else self.name
+
     # -- lifecycle --------------------------------------------------------------------
     def initialise(self) -> None:
         self.outcome = None

@@ -58,10 +58,8 @@ class EscalateToOperator(Leaf):
     def start(self) -> None:
         self.answer = None
         self.decision = None
-        meta = getattr(self, "bt_meta", None)
         self._pending = self.operator.ask(self.params["question"], ALL_DECISIONS,
-                                          self.params["timeout"],
-                                          node=meta.path if meta is not None else self.name)
+                                          self.params["timeout"], node=self.node_path)
 
     def step(self) -> Status:
         assert self._pending is not None  # set by start()

@@ -75,10 +75,8 @@ class RecoverArm(Leaf):
             self._recovering_since = self.now()
             return
         operator = self._operator if self._operator is not None else AutoOperator(Decision.ABORT)
-        meta = getattr(self, "bt_meta", None)
         self._pending = operator.ask(self._question(self._fault), RECOVER_OPTIONS,
-                                     self.params["timeout"],
-                                     node=meta.path if meta is not None else self.name)
+                                     self.params["timeout"], node=self.node_path)
 
     def step(self) -> Status:
         assert self._fault is not None  # start() succeeded otherwise
