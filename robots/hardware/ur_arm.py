@@ -22,6 +22,11 @@ has taken longer than `command_timeout` the tree sees the fault (`fault()`,
 `motion_state()`) while the call is still blocked. ur_rtde 1.6.5 releases the GIL in
 that wait: with two arms on two emulators, the other arm kept streaming while one
 arm's servoJ blocked for 4 s (tests/robots/hardware/test_hw_ur_emulator.py).
+
+ur_rtde does not say its interfaces are thread-safe, so calls into the control interface
+are serialized by a lock (`recover()` uploads the script again while the servo thread
+may still be sending its stop commands), and `close()` never disconnects while the servo
+thread is inside a ur_rtde call.
 """
 
 from __future__ import annotations
@@ -74,6 +79,10 @@ _WATCHDOG_ATTEMPTS = 3
 
 _REFUSAL_GRACE = 0.1
 """How long a refused servoJ waits for the controller state to explain the refusal [s]."""
+
+_CLOSE_JOIN_TIMEOUT = 10.0
+"""How long `close()` waits for the servo thread [s]: longer than ur_rtde blocks in a call
+(4 s for servoJ) plus the two stop commands after a fault."""
 
 
 class ArmConnectionError(BackendError):
@@ -286,6 +295,9 @@ class UrRtdeArm(Arm):
         self._ik_offline = DiffIK(pin_model, frame="tcp", solver=config.ik_solver, dt=0.01,
                                   gain=1.0)
         self._fk_lock = threading.Lock()
+        # One caller at a time in the control interface (ur_rtde does not say it is
+        # thread-safe): the servo thread streams through it, recover() uploads through it.
+        self._control_lock = threading.Lock()
         self.envelope = SafetyEnvelope(limits, _LockedFk(self._ik_offline, self._fk_lock),
                                        arm=config.name)
         self._servo_envelope = SafetyEnvelope(limits, self._ik, arm=config.name)
@@ -409,7 +421,16 @@ class UrRtdeArm(Arm):
                         break
                 time.sleep(0.01)
             self._running = False
-            self._thread.join(timeout=5.0)
+            self._thread.join(timeout=_CLOSE_JOIN_TIMEOUT)
+            if self._thread.is_alive():
+                # Still inside a ur_rtde call: disconnecting under it is a use after free
+                # in the library. Leave the interfaces to the daemon thread instead.
+                call = self._in_flight
+                log.error("%s: servo thread still blocked%s after %.0f s; leaving the "
+                          "connection open (close() again once it returns)", self.name,
+                          f" in {call[0]}" if call is not None else "", _CLOSE_JOIN_TIMEOUT)
+                self._closed = False
+                return
             self._thread = None
         healthy = self._fault is None
         if healthy and self._control is not None:
@@ -652,13 +673,17 @@ class UrRtdeArm(Arm):
                 log.info("%s: protective stop unlocked", self.name)
                 return False  # the unlock shows in the next data packages
             if not int(rc.getRobotStatus()) & _PROGRAM_RUNNING_BIT:
-                if not self._control.reuploadScript():
+                with self._control_lock:  # the servo thread may still send its stops
+                    uploaded = self._control.reuploadScript()
+                if not uploaded:
                     raise RecoveryError(f"{where}: the control script did not start again")
                 self._watchdog_pending = True
                 self._watchdog_refusals = 0
                 return False
             if self._watchdog_pending:  # a new script: its RTDE watchdog is set again
-                if not self._control.setWatchdog(self.config.watchdog_min_hz):
+                with self._control_lock:
+                    watchdog_set = self._control.setWatchdog(self.config.watchdog_min_hz)
+                if not watchdog_set:
                     # The new script may not take commands yet: ask again a few times.
                     self._watchdog_refusals += 1
                     if self._watchdog_refusals >= _WATCHDOG_ATTEMPTS:
@@ -704,6 +729,10 @@ class UrRtdeArm(Arm):
 
     def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         """Call the controller; an exception or a slow answer is a fault (returns None)."""
+        with self._control_lock:
+            return self._call_locked(what, fn, *args)
+
+    def _call_locked(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         t0 = time.monotonic()
         self._in_flight = (what, t0)
         try:
@@ -858,7 +887,8 @@ class UrRtdeArm(Arm):
                                ("stopJ", ctl.stopJ, (self.config.stop_deceleration, True))):
             t0 = time.monotonic()
             try:
-                fn(*args)
+                with self._control_lock:
+                    fn(*args)
             except Exception as exc:
                 log.debug("%s: %s after fault: %s", self.name, what, exc)
             if time.monotonic() - t0 > self.config.command_timeout:

@@ -16,10 +16,13 @@ from ur_arm_fakes import (
     FakeDashboard,
     FakeReceive,
     ManualClock,
+    MonotonicClock,
     arm_config,
+    fake_pair,
 )
 
 from bt_cable.errors import ConfigurationError, RecoveryError
+from bt_cable.robots.hardware import ur_arm
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import ArmConnectionError, UrRtdeArm
 from bt_cable.robots.ik.diff_ik import DiffIK
@@ -312,3 +315,60 @@ def test_close_stops_the_script_only_over_a_live_link() -> None:
     run(arm2, clock2, 0.01)
     arm2.close()
     assert "stopScript" not in control2.calls and control2.calls[-1] == "disconnect"
+
+
+def test_close_never_disconnects_under_a_blocked_call(monkeypatch: pytest.MonkeyPatch
+                                                      ) -> None:
+    """Disconnecting ur_rtde while another thread is inside servoJ is a use after free."""
+    monkeypatch.setattr(ur_arm, "_CLOSE_JOIN_TIMEOUT", 0.2)
+    control, receive = fake_pair()
+    release, blocked = threading.Event(), threading.Event()
+    real_servo = control.servoJ
+
+    def hanging_servo(*args: Any) -> bool:
+        blocked.set()
+        release.wait(10.0)
+        return real_servo(*args)
+
+    control.servoJ = hanging_servo  # type: ignore[method-assign]
+    arm = UrRtdeArm(arm_config(), SafetyEnvelope(LIMITS), MonotonicClock(),
+                    control_factory=lambda c: control, receive_factory=lambda c: receive)
+    thread = arm._thread
+    assert thread is not None and blocked.wait(5.0)
+    arm.close()  # the servo thread does not end within the (shortened) join timeout
+    assert thread.is_alive()
+    assert "disconnect" not in control.calls and receive.connected
+    release.set()
+    thread.join(5.0)
+    assert not thread.is_alive()
+    arm.close()  # again, once the call has returned: now it disconnects
+    assert control.calls[-1] == "disconnect" and not receive.connected
+
+
+def test_recover_waits_for_the_stop_commands_of_the_servo_thread() -> None:
+    """The control interface sees one caller at a time: no upload during servoStop."""
+    arm, control, receive, clock = make_arm()
+    release, blocked = threading.Event(), threading.Event()
+    real_stop = control.servoStop
+
+    def slow_stop(a: float = 10.0) -> bool:
+        blocked.set()
+        release.wait(10.0)
+        return real_stop(a)
+
+    control.servoStop = slow_stop  # type: ignore[method-assign]
+    run(arm, clock, 0.01)
+    receive.program_running = False  # the script stopped: the servo thread sends its stops
+    cycle = threading.Thread(target=arm.servo_cycle)
+    cycle.start()
+    assert blocked.wait(5.0)
+    recovering = threading.Thread(target=arm.recover)
+    recovering.start()
+    try:
+        time.sleep(0.1)
+        assert recovering.is_alive() and "reuploadScript" not in control.calls
+    finally:
+        release.set()
+        cycle.join(5.0)
+        recovering.join(5.0)
+    assert control.calls == ["servoStop", "stopJ", "reuploadScript"]
