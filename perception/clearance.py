@@ -15,6 +15,9 @@ Pure functions over numpy arrays and poses (no simulator). Conventions:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
@@ -139,6 +142,130 @@ def clearance_region_mask(
             f"[{uv[:, 1].min():.1f}, {uv[:, 1].max():.1f}] px covers no pixel centre"
         )
     return mask
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in some frame, from its lowest to its highest corner [m]."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if not all(a < b for a, b in zip(self.lo, self.hi, strict=True)):
+            raise ClearanceError(f"box needs lo < hi on every axis, got lo {self.lo}, "
+                                 f"hi {self.hi}")
+
+    def corners(self) -> Array:
+        """The 8 corners (8x3), corner i taking hi on axis k where bit k of i is set."""
+        lo, hi = np.asarray(self.lo, dtype=float), np.asarray(self.hi, dtype=float)
+        bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+        return np.where(bits == 1, hi, lo)
+
+
+#: The 12 edges of `Box.corners()`: corner pairs that differ on one axis.
+_BOX_EDGES = [(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1]
+
+
+def convex_hull(points: Array) -> Array:
+    """The convex hull (Kx2, counter-clockwise) of 2-D points (Andrew's monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, dtype=float)})
+    if len(pts) < 3:
+        return np.asarray(pts, dtype=float).reshape(-1, 2)
+
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.asarray(lower[:-1] + upper[:-1], dtype=float)
+
+
+def box_silhouette_mask(pose_world_frame: Pose, boxes: Sequence[Box], intrinsics: Array,
+                        pose_world_camera: Pose, image_shape: tuple[int, int]) -> BoolImage:
+    """Pixels (HxW bool) on which any of `boxes` (given in `pose_world_frame`) is seen.
+
+    A box that reaches behind the camera is cut at MIN_DEPTH in front of it (the part
+    behind cannot be seen); a box entirely behind it adds nothing. Occlusion between
+    the boxes and the scene is not modelled: a pixel is in the silhouette when the line
+    of sight crosses a box.
+    """
+    K = _check_intrinsics(intrinsics)
+    rows, cols = _check_shape(image_shape)
+    mask = np.zeros((rows, cols), dtype=bool)
+    T_camera_frame = pose_world_camera.inverse() @ pose_world_frame
+    for box in boxes:
+        corners = T_camera_frame.apply(box.corners())
+        depth = corners[:, 2]
+        visible = [corners[i] for i in range(8) if depth[i] >= MIN_DEPTH]
+        for i, j in _BOX_EDGES:  # where an edge crosses the near plane
+            if (depth[i] - MIN_DEPTH) * (depth[j] - MIN_DEPTH) < 0:
+                t = (MIN_DEPTH - depth[i]) / (depth[j] - depth[i])
+                visible.append(corners[i] + t * (corners[j] - corners[i]))
+        if len(visible) < 3:
+            continue
+        points = np.asarray(visible) @ K.T
+        hull = convex_hull(points[:, :2] / points[:, 2:3])
+        if len(hull) >= 3:
+            mask |= polygon_mask(hull, (rows, cols))
+    return mask
+
+
+def box_depth_map(pose_world_frame: Pose, boxes: Sequence[Box], intrinsics: Array,
+                  pose_world_camera: Pose, image_shape: tuple[int, int]
+                  ) -> npt.NDArray[np.float64]:
+    """Where each pixel's line of sight first enters one of `boxes`: HxW depth [m].
+
+    Depth is along the optical axis (as a depth camera and MuJoCo's depth rendering
+    report it); +inf on pixels whose line of sight misses every box, and 0 on those
+    whose camera sits inside a box.
+    """
+    K = _check_intrinsics(intrinsics)
+    rows, cols = _check_shape(image_shape)
+    uu, vv = np.meshgrid(np.arange(cols, dtype=float), np.arange(rows, dtype=float))
+    rays_camera = np.stack([uu, vv, np.ones_like(uu)], axis=-1) @ np.linalg.inv(K).T
+    T_frame_camera = pose_world_frame.inverse() @ pose_world_camera
+    origin = T_frame_camera.translation
+    rays = rays_camera @ np.asarray(T_frame_camera.rotation).T  # z_camera = 1: t is depth
+    best = np.full((rows, cols), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = 1.0 / rays
+        for box in boxes:
+            t1 = (np.asarray(box.lo) - origin) * inverse
+            t2 = (np.asarray(box.hi) - origin) * inverse
+            t_in = np.nanmax(np.minimum(t1, t2), axis=-1)
+            t_out = np.nanmin(np.maximum(t1, t2), axis=-1)
+            hit = t_out >= np.maximum(t_in, 0.0)
+            best = np.where(hit, np.minimum(best, np.maximum(t_in, 0.0)), best)
+    return best
+
+
+def attached_plug_mask(depth: npt.ArrayLike, plug_depth: npt.ArrayLike, tolerance: float
+                       ) -> BoolImage:
+    """Pixels (HxW bool) that show the seated plug or its cable, not something in front.
+
+    A pixel shows the plug when its line of sight meets the plug (`plug_depth` finite,
+    from `box_depth_map`) and what the depth camera measured there is no closer than the
+    plug's surface minus `tolerance` [m]. A pixel without a depth reading (0 or not
+    finite) never counts as the plug: an unknown pixel stays occlusion.
+
+    Raises:
+        ClearanceError: Images of different shapes, or a negative tolerance.
+    """
+    measured = np.asarray(depth, dtype=float)
+    expected = np.asarray(plug_depth, dtype=float)
+    if measured.shape != expected.shape or measured.ndim != 2:
+        raise ClearanceError(f"depth is {measured.shape} but plug_depth is {expected.shape}; "
+                             f"expected equal 2-D shapes")
+    if not tolerance >= 0.0:
+        raise ClearanceError(f"tolerance must be >= 0 m, got {tolerance}")
+    known = np.isfinite(measured) & (measured > 0.0)
+    return np.isfinite(expected) & known & (measured >= expected - tolerance)
 
 
 def occlusion_fraction(

@@ -55,12 +55,15 @@ class SegmentationFrame:
         cable_mask: HxW bool, True where any cable is seen.
         ignore_mask: HxW bool, True where the ignored cable is seen (None if no cable
             was named to ignore).
+        depth: HxW float32 distance along the optical axis [m] (None when not
+            requested).
     """
 
     rgb: npt.NDArray[np.uint8] | None
     cable_ids: npt.NDArray[np.int32]
     cable_mask: npt.NDArray[np.bool_]
     ignore_mask: npt.NDArray[np.bool_] | None
+    depth: npt.NDArray[np.float32] | None = None
 
     @property
     def occluding_mask(self) -> npt.NDArray[np.bool_]:
@@ -136,7 +139,7 @@ class SegmentationCamera:
         return uvw[:, :2] / uvw[:, 2:3]
 
     def render(self, data: mujoco.MjData, *, ignore_cable: int | None = None,
-               rgb: bool = True) -> SegmentationFrame:
+               rgb: bool = True, depth: bool = False) -> SegmentationFrame:
         """Render the colour image and the cable segmentation of the current state.
 
         Args:
@@ -144,6 +147,7 @@ class SegmentationCamera:
             ignore_cable: Flex id of a cable to report in `ignore_mask` (the target
                 port's own cable); it is still part of `cable_mask` and `cable_ids`.
             rgb: Also render the colour image.
+            depth: Also render the depth image.
 
         Raises:
             RenderError: If `ignore_cable` is not a flex id of the model.
@@ -159,6 +163,12 @@ class SegmentationCamera:
             r.disable_segmentation_rendering()
             r.update_scene(data, camera=self.camera_id)
             image = r.render().copy()
+        depth_image = None
+        if depth:
+            r.enable_depth_rendering()
+            r.update_scene(data, camera=self.camera_id)
+            depth_image = r.render().astype(np.float32)
+            r.disable_depth_rendering()
         r.enable_segmentation_rendering()
         r.update_scene(data, camera=self.camera_id)
         seg = r.render()
@@ -167,7 +177,8 @@ class SegmentationCamera:
         ids = np.where(is_flex, seg[..., 0], -1).astype(np.int32)
         mask = ids >= 0
         ignore = (ids == ignore_cable) if ignore_cable is not None else None
-        return SegmentationFrame(rgb=image, cable_ids=ids, cable_mask=mask, ignore_mask=ignore)
+        return SegmentationFrame(rgb=image, cable_ids=ids, cable_mask=mask, ignore_mask=ignore,
+                                 depth=depth_image)
 
     def close(self) -> None:
         """Free the renderer's GL resources (safe to call twice)."""

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from bt_cable.perception.clearance import Box
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.scene.errors import SceneConfigError
 from bt_cable.sim.scene.xmlfmt import num, vec
@@ -78,6 +79,12 @@ CABLE_START_OFFSET = XCVR_PROTRUSION + CONNECTOR_LENGTH + BOOT_LENGTH + 0.002
 """Distance from the face to where the cable starts (2 mm clear of the boot), along -z [m]."""
 PULL_TAB_LENGTH = 0.050
 """Pull tab length in front of the module [m]."""
+_CONNECTOR_HALF = (0.006, 0.0035)
+"""Half width and half height of the MPO connector housing [m]."""
+_BOOT_RADIUS = 0.0026
+"""Strain-relief boot radius [m]."""
+_TAB_HALF = (0.004, 0.0004)
+"""Half width and half thickness of the pull tab [m]."""
 
 RACK_POST_WIDTH = 0.020
 """Rack post width (along switch y) [m]."""
@@ -317,18 +324,46 @@ def transceiver_xml(port: Port, layout: SwitchLayout) -> str:
          f'rgba="{_XCVR_RGBA}" {STATIC_CONTACT}/>'),
         (f'<geom name="{port.name}_xcvr_connector" type="box" '
          f'pos="0 0 {num(0.5 * (z_front + z_conn))}" '
-         f'size="{vec([0.006, 0.0035, 0.5 * CONNECTOR_LENGTH])}" '
+         f'size="{vec([*_CONNECTOR_HALF, 0.5 * CONNECTOR_LENGTH])}" '
          f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
         (f'<geom name="{port.name}_xcvr_boot" type="cylinder" '
-         f'fromto="0 0 {num(z_conn)} 0 0 {num(z_boot)}" size="0.0026" '
+         f'fromto="0 0 {num(z_conn)} 0 0 {num(z_boot)}" size="{num(_BOOT_RADIUS)}" '
          f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
         (f'<geom name="{port.name}_xcvr_tab" type="box" '
-         f'pos="0 {num(0.5 * XCVR_HEIGHT - 0.0004)} {num(z_front - 0.5 * PULL_TAB_LENGTH)}" '
-         f'size="{vec([0.004, 0.0004, 0.5 * PULL_TAB_LENGTH])}" '
+         f'pos="0 {num(0.5 * XCVR_HEIGHT - _TAB_HALF[1])} '
+         f'{num(z_front - 0.5 * PULL_TAB_LENGTH)}" '
+         f'size="{vec([*_TAB_HALF, 0.5 * PULL_TAB_LENGTH])}" '
          f'rgba="{_TAB_RGBA}" {STATIC_CONTACT}/>'),
     ]
     return (f'<body name="{port.transceiver_body}" pos="{vec(rel)}" xyaxes="0 -1 0 0 0 -1">\n'
             + "\n".join(geoms) + "\n</body>")
+
+
+def attached_plug_boxes(straight_cable: float, margin: float = 0.001) -> tuple[Box, ...]:
+    """Where a seated transceiver and the start of its cable are, as boxes in the port frame.
+
+    The module outside the face, the MPO connector, the pull tab, and the boot followed
+    by `straight_cable` [m] of cable leaving straight along the port axis (port -z),
+    each grown by `margin` [m] on every side: the geometry of `transceiver_xml`, for a
+    camera that must not count the port's own plug and cable as occlusion.
+    """
+    if not (0.0 <= straight_cable <= 0.5 and 0.0 <= margin <= 0.02):
+        raise SceneConfigError(f"attached plug: straight_cable must be in [0, 0.5] m and "
+                               f"margin in [0, 0.02] m, got {straight_cable}, {margin}")
+    z_front = -XCVR_PROTRUSION
+    z_conn = z_front - CONNECTOR_LENGTH
+    z_cable = z_conn - BOOT_LENGTH - straight_cable
+    r = _BOOT_RADIUS
+
+    def box(hx: float, hy: float, z0: float, z1: float, y0: float = 0.0) -> Box:
+        m = margin
+        return Box((-hx - m, y0 - hy - m, z0 - m), (hx + m, y0 + hy + m, z1 + m))
+
+    return (box(0.5 * XCVR_WIDTH, 0.5 * XCVR_HEIGHT, z_front, 0.0),
+            box(_CONNECTOR_HALF[0], _CONNECTOR_HALF[1], z_conn, z_front),
+            box(_TAB_HALF[0], _TAB_HALF[1], z_front - PULL_TAB_LENGTH, z_front,
+                y0=0.5 * XCVR_HEIGHT - _TAB_HALF[1]),
+            box(r, r, z_cable, z_conn))
 
 
 def switch_xml(layout: SwitchLayout, occupied: Collection[int]) -> str:

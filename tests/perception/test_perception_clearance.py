@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from bt_cable.perception.clearance import (
+    Box,
     ClearanceError,
+    attached_plug_mask,
+    box_depth_map,
+    box_silhouette_mask,
     clearance_region_corners,
     clearance_region_mask,
     occlusion_fraction,
@@ -131,3 +135,54 @@ def test_occlusion_fraction_edge_cases_raise() -> None:
         occlusion_fraction(np.zeros(16, bool), region)
     with pytest.raises(ClearanceError, match="dtype float"):
         occlusion_fraction(np.zeros((4, 4)), region)
+
+
+def test_box_silhouette_and_depth_of_a_box_facing_the_camera() -> None:
+    # A 10 x 5 x 20 cm box whose near face is 1 m away: the near face projects to 50 x 25
+    # px, the far face (1.2 m) to less, so the silhouette is the near face.
+    box = Box((-0.05, -0.025, 0.0), (0.05, 0.025, 0.2))
+    sil = box_silhouette_mask(facing_port(), [box], k_matrix(), Pose.identity(), SHAPE)
+    assert sil.sum() == 50 * 25
+    depth = box_depth_map(facing_port(), [box], k_matrix(), Pose.identity(), SHAPE)
+    assert np.all(np.isinf(depth[~sil]))
+    np.testing.assert_allclose(depth[sil], 1.0)  # along the optical axis, not the ray
+
+
+def test_box_seen_from_the_side_shows_its_side_at_the_analytic_depth() -> None:
+    # Camera 0.5 m left of a long box on the optical axis' parallel: pixels on the box's
+    # left side face (x = -0.01) lie at depth z along the side.
+    box = Box((-0.01, -0.01, 1.0), (0.01, 0.01, 1.5))
+    camera = Pose.from_translation([-0.3, 0.0, 0.0])
+    depth = box_depth_map(Pose.identity(), [box], k_matrix(), camera, SHAPE)
+    hit = np.isfinite(depth)
+    assert hit.any()
+    rows, cols = np.nonzero(hit)
+    u = cols.astype(float)
+    # A side-face pixel: its ray x(t) = -0.3 + t (u - cx) / F reaches -0.01 at t = depth.
+    side = depth[rows, cols] > 1.0 + 1e-9
+    assert side.sum() > 10
+    t_side = 0.29 * F / (u[side] - 160.5)
+    np.testing.assert_allclose(depth[rows[side], cols[side]], t_side, rtol=1e-9)
+
+
+def test_a_box_reaching_behind_the_camera_is_cut_at_the_near_plane() -> None:
+    box = Box((-0.01, -0.01, -1.0), (0.01, 0.01, 1.0))  # the camera sits inside it
+    sil = box_silhouette_mask(Pose.identity(), [box], k_matrix(), Pose.identity(), SHAPE)
+    assert sil.all()  # seen from inside, it fills the image
+    assert np.all(box_depth_map(Pose.identity(), [box], k_matrix(), Pose.identity(),
+                                SHAPE) == 0.0)
+    behind = Box((-0.01, -0.01, -1.0), (0.01, 0.01, -0.5))
+    assert not box_silhouette_mask(Pose.identity(), [behind], k_matrix(), Pose.identity(),
+                                   SHAPE).any()
+
+
+def test_attached_plug_mask_keeps_what_lies_in_front_of_the_plug() -> None:
+    plug = np.array([[1.0, 1.0, 1.0, np.inf]])
+    measured = np.array([[1.0, 0.9, 0.0, 1.0]])  # the plug, a cable 10 cm in front, no
+    mask = attached_plug_mask(measured, plug, 0.005)  # reading, and off the plug
+    assert mask.tolist() == [[True, False, False, False]]
+    assert attached_plug_mask(np.array([[0.996]]), np.array([[1.0]]), 0.005).all()
+    with pytest.raises(ClearanceError, match="equal 2-D shapes"):
+        attached_plug_mask(np.zeros((2, 2)), np.zeros((2, 3)), 0.005)
+    with pytest.raises(ClearanceError, match="lo < hi"):
+        Box((0.0, 0.0, 0.0), (1.0, 0.0, 1.0))

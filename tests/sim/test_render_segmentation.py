@@ -115,3 +115,39 @@ def test_missing_gl_context_gives_a_clear_error(gl: str) -> None:
     out = proc.stdout + proc.stderr
     assert "GLContextError" in out or "GLCONTEXTERROR" in out
     assert "MUJOCO_GL=egl" in out and "Mesa" in out
+
+
+def test_depth_render_and_the_plug_boxes_agree_on_the_seated_plug(small_occupied: Scene
+                                                                  ) -> None:
+    """Depth along the optical axis, and `attached_plug_boxes` where the geoms are."""
+    from bt_cable.perception.clearance import box_depth_map
+    from bt_cable.sim.scene.switch import attached_plug_boxes
+
+    spec, model, data = small_occupied
+    mujoco.mj_forward(model, data)
+    cam = SegmentationCamera(model, spec.eval_camera, 320, 240)
+    try:
+        frame = cam.render(data, rgb=False, depth=True)
+        K, pose = cam.intrinsics, cam.camera_pose(data)
+    finally:
+        cam.close()
+    assert frame.depth is not None and frame.depth.dtype == np.float32
+    renderer = mujoco.Renderer(model, 240, 320)
+    try:
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(data, camera=spec.eval_camera)
+        seg = renderer.render()
+    finally:
+        renderer.close()
+    expected = box_depth_map(spec.target_pose_world, attached_plug_boxes(0.0, margin=0.0), K,
+                             pose, frame.depth.shape)
+    stem = f"port{spec.target_port}"
+    for part in ("module", "connector"):  # boxes in the scene too (the boot is a cylinder)
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{stem}_xcvr_{part}")
+        seen = (seg[..., 0] == gid) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+        assert seen.sum() > 20, part
+        # Off the silhouette's edges the rendered depth is the box's face (1 mm: z-buffer).
+        inner = seen & np.roll(seen, 1, 0) & np.roll(seen, -1, 0) & np.roll(seen, 1, 1) \
+            & np.roll(seen, -1, 1)
+        assert np.median(np.abs(frame.depth[inner] - expected[inner])) < 1e-3, part
+        assert np.all(np.isfinite(expected[inner])), part

@@ -89,3 +89,16 @@ def test_transceivers_only_in_occupied_ports(small_occupied: tuple[SceneSpec, mu
     for port in spec.layout.ports:
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, port.transceiver_body)
         assert (bid >= 0) == (port.number in spec.occupied_ports)
+
+
+def test_attached_plug_boxes_follow_the_cable_and_reject_bad_sizes() -> None:
+    from bt_cable.sim.scene.switch import CABLE_START_OFFSET, attached_plug_boxes
+
+    short, long = attached_plug_boxes(0.0, margin=0.0), attached_plug_boxes(0.03, margin=0.0)
+    assert max(b.hi[2] for b in short) == 0.0  # nothing behind the face
+    # The boot's box ends where the cable starts (2 mm clear of it), or 3 cm further.
+    assert short[-1].lo[2] == pytest.approx(-(CABLE_START_OFFSET - 0.002))
+    assert long[-1].lo[2] == pytest.approx(-(CABLE_START_OFFSET + 0.028))
+    assert short[:-1] == long[:-1]  # module, connector and tab do not change
+    with pytest.raises(SceneConfigError, match="straight_cable"):
+        attached_plug_boxes(-0.01)
