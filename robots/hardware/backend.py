@@ -9,6 +9,7 @@ socket), the chopstick's Dynamixel servo and the RealSense wrist camera, and ret
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,6 +30,13 @@ from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig
 from bt_cable.robots.interface import Arm, Cell, Clock, Fault, PortInfo
+
+log = logging.getLogger(__name__)
+
+#: What the run record says about the occupied port's own cable on the real cell.
+OWN_CABLE_COUNTED = ("counted as occlusion: the colour segmentation cannot tell the "
+                     "port's own cable from the others (docs/results.md, 'Occupied ports "
+                     "on the real cell')")
 
 #: Keys of `BackendOptions.extra` the hardware backend accepts.
 EXTRA_KEYS = ("cell_config", "dry_run")
@@ -122,6 +130,8 @@ class HardwareCell(Cell):
         state = port_state or config.task.port_state
         self._port = PortInfo(pose_world=port_pose_world(config.task), width=width,
                               height=height, occupied=state == "occupied")
+        if self._port.occupied:
+            log.warning("occupied target port: its own cable is %s", OWN_CABLE_COUNTED)
         self._fault: Fault | None = None
         self._closed = False
 
@@ -189,8 +199,9 @@ class HardwareCell(Cell):
         _close_all(self.devices)
 
     def describe(self) -> dict[str, Any]:
+        own = {"own_cable": OWN_CABLE_COUNTED} if self._port.occupied else {}
         return {"backend": "hardware", "cell": self.config.describe(),
-                "port_state": "occupied" if self._port.occupied else "empty",
+                "port_state": "occupied" if self._port.occupied else "empty", **own,
                 "ticks": {"count": self.tick_stats.ticks, "overruns": self.tick_stats.overruns,
                           "worst_lateness_s": self.tick_stats.worst_lateness},
                 "stop_errors": list(self.devices.stop_errors)}

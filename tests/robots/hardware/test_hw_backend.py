@@ -98,6 +98,19 @@ def _wait_until(predicate: Any, timeout: float = 10.0) -> bool:
     return bool(predicate())
 
 
+def test_an_occupied_port_says_that_its_own_cable_is_counted(
+        tmp_path: Path, devices: tuple[RobotiqServer, DynamixelEmulator],
+        caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level("WARNING", logger="bt_cable.robots.hardware.backend"):
+        cell, _ = _cell(tmp_path, devices, port_state="occupied")
+    try:
+        assert cell.target_port().occupied
+        assert "own cable is counted as occlusion" in caplog.text
+        assert cell.describe()["own_cable"].startswith("counted as occlusion")
+    finally:
+        cell.close()
+
+
 def test_cell_assembles_every_device(tmp_path: Path,
                                      devices: tuple[RobotiqServer, DynamixelEmulator]) -> None:
     server, servo = devices
@@ -121,6 +134,7 @@ def test_cell_assembles_every_device(tmp_path: Path,
         assert cell.health() is None
         info = cell.describe()
         assert info["backend"] == "hardware" and info["cell"]["name"] == "example-dual-ur5e"
+        assert "own_cable" not in info
     finally:
         cell.close()
     assert arms.made["chopstick"].closed and arms.made["gripper"].closed
