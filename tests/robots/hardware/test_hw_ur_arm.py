@@ -58,6 +58,23 @@ def run(arm: UrRtdeArm, clock: ManualClock, seconds: float) -> None:
         arm.servo_cycle()
 
 
+def hang(control: FakeControl, method: str) -> tuple[threading.Event, threading.Event]:
+    """Make `control.<method>` block until released, as ur_rtde does on a silent controller.
+
+    Returns (blocked, release): set once a call is inside, and the event that lets it go.
+    """
+    blocked, release = threading.Event(), threading.Event()
+    real = getattr(control, method)
+
+    def hanging(*args: Any) -> Any:
+        blocked.set()
+        release.wait(10.0)
+        return real(*args)
+
+    setattr(control, method, hanging)
+    return blocked, release
+
+
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"servo_lookahead": 0.5}, "servo_lookahead must be in"),
     ({"servo_gain": 50.0}, "servo_gain must be in"),
@@ -194,16 +211,7 @@ def test_rejected_and_slow_servo_commands() -> None:
 def test_a_servo_command_still_blocked_is_reported_before_it_returns() -> None:
     """The tree sees the timeout while ur_rtde is still waiting, not when it gives up."""
     arm, control, _, clock = make_arm(command_timeout=0.05)
-    release = threading.Event()
-    blocked = threading.Event()
-    real_servo = control.servoJ
-
-    def hanging_servo(*args: Any) -> bool:
-        blocked.set()
-        release.wait(10.0)
-        return real_servo(*args)
-
-    control.servoJ = hanging_servo  # type: ignore[method-assign]
+    blocked, release = hang(control, "servoJ")
     cycle = threading.Thread(target=arm.servo_cycle)
     cycle.start()
     try:
@@ -322,15 +330,7 @@ def test_close_never_disconnects_under_a_blocked_call(monkeypatch: pytest.Monkey
     """Disconnecting ur_rtde while another thread is inside servoJ is a use after free."""
     monkeypatch.setattr(ur_arm, "_CLOSE_JOIN_TIMEOUT", 0.2)
     control, receive = fake_pair()
-    release, blocked = threading.Event(), threading.Event()
-    real_servo = control.servoJ
-
-    def hanging_servo(*args: Any) -> bool:
-        blocked.set()
-        release.wait(10.0)
-        return real_servo(*args)
-
-    control.servoJ = hanging_servo  # type: ignore[method-assign]
+    blocked, release = hang(control, "servoJ")
     arm = UrRtdeArm(arm_config(), SafetyEnvelope(LIMITS), MonotonicClock(),
                     control_factory=lambda c: control, receive_factory=lambda c: receive)
     thread = arm._thread
@@ -348,15 +348,7 @@ def test_close_never_disconnects_under_a_blocked_call(monkeypatch: pytest.Monkey
 def test_recover_waits_for_the_stop_commands_of_the_servo_thread() -> None:
     """The control interface sees one caller at a time: no upload during servoStop."""
     arm, control, receive, clock = make_arm()
-    release, blocked = threading.Event(), threading.Event()
-    real_stop = control.servoStop
-
-    def slow_stop(a: float = 10.0) -> bool:
-        blocked.set()
-        release.wait(10.0)
-        return real_stop(a)
-
-    control.servoStop = slow_stop  # type: ignore[method-assign]
+    blocked, release = hang(control, "servoStop")
     run(arm, clock, 0.01)
     receive.program_running = False  # the script stopped: the servo thread sends its stops
     cycle = threading.Thread(target=arm.servo_cycle)
