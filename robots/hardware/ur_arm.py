@@ -883,16 +883,17 @@ class UrRtdeArm(Arm):
         if fault is not None and fault.reason.startswith(_UNREACHABLE_FAULTS):
             return
         ctl = self._control
-        for what, fn, args in (("servoStop", ctl.servoStop, (10.0,)),
-                               ("stopJ", ctl.stopJ, (self.config.stop_deceleration, True))):
-            t0 = time.monotonic()
-            try:
-                with self._control_lock:
+        with self._control_lock:  # both stops before recover() may upload anything
+            for what, fn, args in (("servoStop", ctl.servoStop, (10.0,)),
+                                   ("stopJ", ctl.stopJ, (self.config.stop_deceleration,
+                                                          True))):
+                t0 = time.monotonic()
+                try:
                     fn(*args)
-            except Exception as exc:
-                log.debug("%s: %s after fault: %s", self.name, what, exc)
-            if time.monotonic() - t0 > self.config.command_timeout:
-                break
+                except Exception as exc:
+                    log.debug("%s: %s after fault: %s", self.name, what, exc)
+                if time.monotonic() - t0 > self.config.command_timeout:
+                    break
 
     def _decelerate(self, q_cmd: Array) -> Array:
         """The next setpoint of a stop: the setpoint speed ramps down at stop_deceleration."""
