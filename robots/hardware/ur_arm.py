@@ -729,14 +729,11 @@ class UrRtdeArm(Arm):
 
     def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         """Call the controller; an exception or a slow answer is a fault (returns None)."""
-        with self._control_lock:
-            return self._call_locked(what, fn, *args)
-
-    def _call_locked(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         t0 = time.monotonic()
         self._in_flight = (what, t0)
         try:
-            result = fn(*args)
+            with self._control_lock:
+                result = fn(*args)
         except Exception as exc:  # ur_rtde raises RuntimeError when the link is gone
             self._latch(f"lost link: {what} failed: {exc}", {"elapsed": time.monotonic() - t0})
             return None
