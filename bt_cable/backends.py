@@ -10,6 +10,7 @@ from typing import Any
 
 from bt_cable.errors import BackendError, ConfigurationError
 from bt_cable.robots.interface import Cell
+from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 #: Backend name -> "module:function" of its factory, imported only when selected.
 BACKENDS: dict[str, str] = {
@@ -17,8 +18,6 @@ BACKENDS: dict[str, str] = {
     "hardware": "bt_cable.robots.hardware.backend:create_backend",
 }
 
-PORT_STATES = ("empty", "occupied")
-ENV_CLASSES = ("structured", "semi-chaotic", "chaotic")
 
 
 @dataclass(frozen=True)

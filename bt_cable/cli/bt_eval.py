@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bt_cable.backends import ENV_CLASSES, PORT_STATES
 from bt_cable.cli.common import (
     EXIT_OK,
     ArgParser,
@@ -17,6 +16,7 @@ from bt_cable.cli.common import (
     run_guarded,
 )
 from bt_cable.errors import ConfigurationError
+from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 PROG = "bt-eval"
 

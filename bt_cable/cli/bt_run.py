@@ -13,8 +13,6 @@ from typing import Any, TextIO
 
 from bt_cable.autonomy import AUTONOMY_CHOICES, apply_autonomy
 from bt_cable.backends import (
-    ENV_CLASSES,
-    PORT_STATES,
     BackendOptions,
     check_backend_options,
     resolve_backend,
@@ -47,6 +45,7 @@ from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
 from bt_cable.robots.interface import Cell
 from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord, stop_requested, stop_signals
+from bt_cable.task import ENV_CLASSES, PORT_STATES
 from bt_cable.trial import TrialResult, run_trial
 from bt_cable.view.options import ViewSession, add_view_arguments, check_view_options, draw_trees
 

@@ -17,6 +17,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from bt_cable.task import PORT_STATES
+
 #: Paper Table II, clearance rate [%] over 500 simulated scenes: policy -> port state.
 PAPER_TABLE2: dict[str, dict[str, float]] = {
     "p1": {"empty": 93.8, "occupied": 76.8},
@@ -24,8 +26,6 @@ PAPER_TABLE2: dict[str, dict[str, float]] = {
     "p3": {"empty": 90.8, "occupied": 83.4},
     "p4": {"empty": 93.8, "occupied": 85.6},
 }
-
-PORT_STATES = ("empty", "occupied")
 
 
 def _pct(x: float) -> str:

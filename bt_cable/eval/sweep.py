@@ -16,7 +16,6 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-from bt_cable.backends import ENV_CLASSES, PORT_STATES
 from bt_cable.errors import ConfigurationError, Location, quote
 from bt_cable.eval.record import SceneKey, TrialKey
 from bt_cable.language.spec import TreeSpec
@@ -26,6 +25,7 @@ from bt_cable.perception.clearance import (
     DEFAULT_REGION_WIDTH,
     DEFAULT_THRESHOLD,
 )
+from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 #: Scene presets of the sim backend (scene fidelity).
 PRESETS = ("small", "default")

@@ -33,7 +33,6 @@ from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
-from bt_cable.backends import ENV_CLASSES, PORT_STATES
 from bt_cable.errors import (
     BtCableError,
     ConfigurationError,
@@ -66,6 +65,7 @@ from bt_cable.language.yaml_source import (
     read_source,
 )
 from bt_cable.params import Dimension, parse_quantity
+from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 T = TypeVar("T")
 

@@ -50,15 +50,15 @@ from bt_cable.robots.hardware.robotiq import RobotiqConfig
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyLimits
 from bt_cable.robots.hardware.ur_arm import UrArmConfig
 from bt_cable.robots.pose import Pose, rotation_about
+from bt_cable.task import N_PORTS, PORT_HEIGHT, PORT_STATES, PORT_WIDTH
+from bt_cable.task import port_pose_world as panel_port_pose_world
 
 T = TypeVar("T")
 
 #: Value of the file's format key.
 FORMAT_KEY, FORMAT_VERSION = "bt_cable_cell", 1
 
-PORT_STATES = ("empty", "occupied")
 ARM_NAMES = ("chopstick", "gripper")
-N_PORTS = 32
 
 
 class CellConfigError(InputFileError, ConfigurationError):
@@ -579,15 +579,11 @@ def port_pose_world(task: TaskSetup) -> Pose:
     """T_world_port of the target: measured if given, else from the switch layout."""
     if task.port_pose is not None:
         return task.port_pose
-    from bt_cable.sim.scene.switch import SwitchLayout  # geometry only
-
-    return SwitchLayout.at(task.switch_face_center).port(task.target_port).pose_world
+    return panel_port_pose_world(task.switch_face_center, task.target_port)
 
 
 def port_opening() -> tuple[float, float]:
     """Width and height of a QSFP port opening [m]."""
-    from bt_cable.sim.scene.switch import PORT_HEIGHT, PORT_WIDTH
-
     return PORT_WIDTH, PORT_HEIGHT
 
 

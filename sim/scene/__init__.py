@@ -1,6 +1,6 @@
 """Randomized MuJoCo scenes: rack, ARISTA switch, flex-rod cables, UR5e arms with tools."""
 
-from bt_cable.sim.scene.cables import CablePhysics, EnvClass, Ranges
+from bt_cable.sim.scene.cables import CablePhysics, Ranges
 from bt_cable.sim.scene.cell import (
     PRESETS,
     ArmNames,
@@ -13,6 +13,7 @@ from bt_cable.sim.scene.cell import (
     settle,
 )
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
+from bt_cable.task import EnvClass
 
 __all__ = [
     "PRESETS",

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import Enum
 
 import mujoco
 import numpy as np
@@ -37,30 +36,12 @@ import numpy.typing as npt
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
 from bt_cable.sim.scene.switch import CABLE_START_OFFSET, CHASSIS_HEIGHT, Port, SwitchLayout
 from bt_cable.sim.scene.xmlfmt import num, vec
+from bt_cable.task import EnvClass
 
 Array = npt.NDArray[np.float64]
 
 CABLE_CONTACT = 'contype="2" conaffinity="3"'
 """Cables collide with scenery, arms and tools (bit 1) and with each other (bit 2)."""
-
-
-class EnvClass(Enum):
-    """Cable environment classes of paper VI-B."""
-
-    STRUCTURED = "structured"
-    SEMI_CHAOTIC = "semi_chaotic"
-    CHAOTIC = "chaotic"
-
-    @staticmethod
-    def parse(value: EnvClass | str) -> EnvClass:
-        """An EnvClass from itself or its name ("structured", "semi_chaotic", "chaotic")."""
-        if isinstance(value, EnvClass):
-            return value
-        for e in EnvClass:
-            if value == e.value:
-                return e
-        raise SceneConfigError(
-            f"env_class must be one of {[e.value for e in EnvClass]}, got {value!r}")
 
 
 @dataclass(frozen=True)

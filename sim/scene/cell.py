@@ -24,7 +24,6 @@ from bt_cable.sim.scene.cables import (
     CablePhysics,
     CableRoute,
     Discretisation,
-    EnvClass,
     Ranges,
     cable_kind,
     cable_xml,
@@ -32,18 +31,20 @@ from bt_cable.sim.scene.cables import (
     route_cables,
 )
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
-from bt_cable.sim.scene.switch import (
+from bt_cable.sim.scene.switch import SwitchLayout, switch_xml
+from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf
+from bt_cable.sim.scene.xmlfmt import num, vec
+from bt_cable.task import (
     N_PORTS,
     PORT_HEIGHT,
     PORT_PITCH_X,
     PORT_PITCH_Y,
+    PORT_STATES,
     PORT_WIDTH,
-    SwitchLayout,
+    EnvClass,
+    TaskError,
     port_position,
-    switch_xml,
 )
-from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf
-from bt_cable.sim.scene.xmlfmt import num, vec
 
 Array = npt.NDArray[np.float64]
 
@@ -70,9 +71,6 @@ more than Newton, so neither preset uses it. CG stays an option (`solver="cg"`).
 
 SOLVERS: dict[str, str] = {"newton": "Newton", "cg": "CG"}
 """Constraint solver names accepted in SceneConfig, and their MJCF spelling."""
-
-PORT_STATES = ("empty", "occupied")
-"""Target port states (paper IV-C)."""
 
 _YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
@@ -159,11 +157,14 @@ class SceneConfig:
         if self.preset not in PRESETS:
             raise SceneConfigError(
                 f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
-        env = EnvClass.parse(self.env_class)
+        try:
+            env = EnvClass.parse(self.env_class)
+            port_position(self.target_port)
+        except TaskError as exc:
+            raise SceneConfigError(str(exc)) from exc
         if self.port_state not in PORT_STATES:
             raise SceneConfigError(
                 f"port_state must be one of {list(PORT_STATES)}, got {self.port_state!r}")
-        port_position(self.target_port)
         preset = PRESETS[self.preset]
         n_cables = preset["n_cables"] if self.n_cables is None else self.n_cables
         edge = preset["edge_length"] if self.edge_length is None else self.edge_length

@@ -8,6 +8,8 @@ mouth has a 45-degree lead-in chamfer of `LEAD_IN` on all four walls, which guid
 module that arrives within about the chamfer size of the axis.
 The 2 x 16 stacked port pitch (21.5 mm horizontal, 13.0 mm vertical between row centres)
 is a plausible value for ganged, stacked QSFP cages, not a number read from a datasheet.
+The panel's numbers (rows, columns, pitch, opening, depth, lead-in, numbering and the port
+frame) are the task's vocabulary, `bt_cable.task.ports`; this module builds the MJCF.
 
 Frames:
     switch frame: origin at the centre of the port face; +x into the switch (away from the
@@ -33,28 +35,22 @@ from bt_cable.perception.clearance import Box
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.scene.errors import SceneConfigError
 from bt_cable.sim.scene.xmlfmt import num, vec
+from bt_cable.task import (
+    LEAD_IN,
+    N_COLS,
+    N_PORTS,
+    N_ROWS,
+    PORT_DEPTH,
+    PORT_HEIGHT,
+    PORT_PITCH_X,
+    PORT_PITCH_Y,
+    PORT_WIDTH,
+    port_center_switch,
+    port_pose_world,
+    port_position,
+)
 
 Array = npt.NDArray[np.float64]
-
-N_ROWS = 2
-"""Port rows (stacked cages)."""
-N_COLS = 16
-"""Port columns."""
-N_PORTS = N_ROWS * N_COLS
-"""QSFP ports on the panel."""
-
-PORT_PITCH_X = 0.0215
-"""Horizontal port pitch, centre to centre [m]."""
-PORT_PITCH_Y = 0.0130
-"""Vertical pitch between the two rows, centre to centre [m]."""
-PORT_WIDTH = 0.01875
-"""Cage opening width (port x) [m]."""
-PORT_HEIGHT = 0.0086
-"""Cage opening height (port y) [m]."""
-PORT_DEPTH = 0.0524
-"""Depth of the recess from the face to the end stop [m] (a seated module's inside length)."""
-LEAD_IN = 0.0008
-"""Size of the 45-degree lead-in chamfer at the cage mouth, on every wall [m]."""
 
 CHASSIS_WIDTH = 0.440
 """Chassis width between the rack ears [m]."""
@@ -100,10 +96,6 @@ RACK_POST_SPAN = (-0.75, 0.85)
 STATIC_CONTACT = 'contype="1" conaffinity="3"'
 """Contact attributes of static scenery: collides with arms/tools (1) and cables (2)."""
 
-_R_SWITCH_PORT: Array = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-"""Rotation of the port frame in the switch frame (columns: port x, y, z)."""
-
-
 @dataclass(frozen=True)
 class Port:
     """One QSFP port.
@@ -140,28 +132,6 @@ class Port:
         return f"{self.name}_xcvr"
 
 
-def port_number(row: int, col: int) -> int:
-    """Switch port number of a (row, col) position (odd on top, even below)."""
-    if not (0 <= row < N_ROWS and 0 <= col < N_COLS):
-        raise SceneConfigError(
-            f"port position must have row in 0..{N_ROWS - 1} and col in 0..{N_COLS - 1}, "
-            f"got row={row}, col={col}")
-    return 2 * col + row + 1
-
-
-def port_position(number: int) -> tuple[int, int]:
-    """(row, col) of a switch port number 1..32."""
-    if not isinstance(number, int | np.integer) or not 1 <= int(number) <= N_PORTS:
-        raise SceneConfigError(f"port number must be an integer in 1..{N_PORTS}, got {number!r}")
-    n = int(number) - 1
-    return n % 2, n // 2
-
-
-def _port_center_switch(row: int, col: int) -> Array:
-    return np.array([0.0, (0.5 * (N_COLS - 1) - col) * PORT_PITCH_X,
-                     (0.5 * (N_ROWS - 1) - row) * PORT_PITCH_Y])
-
-
 @dataclass(frozen=True)
 class SwitchLayout:
     """Where the switch sits and where its ports are.
@@ -181,7 +151,7 @@ class SwitchLayout:
         ports = []
         for number in range(1, N_PORTS + 1):
             row, col = port_position(number)
-            pose = Pose(_R_SWITCH_PORT, c + _port_center_switch(row, col))
+            pose = port_pose_world(c, number)
             ports.append(Port(number=number, row=row, col=col, name=f"port{number:02d}",
                               site=f"port{number:02d}_site", pose_world=pose))
         return SwitchLayout(face_center_world=c, ports=tuple(ports))
@@ -225,7 +195,7 @@ def _port_geoms(port: Port) -> list[str]:
     inner face `LEAD_IN` deep. The prism stays inside the wall (it never stands out of
     the face or into the opening).
     """
-    c = _port_center_switch(port.row, port.col)
+    c = port_center_switch(port.row, port.col)
     t_side = 0.5 * (PORT_PITCH_X - PORT_WIDTH)
     t_tb = 0.5 * (PORT_PITCH_Y - PORT_HEIGHT)
     e = LEAD_IN
@@ -380,7 +350,7 @@ def switch_xml(layout: SwitchLayout, occupied: Collection[int]) -> str:
     lines += _rack_geoms(layout)
     for port in layout.ports:
         lines += _port_geoms(port)
-        c = _port_center_switch(port.row, port.col)
+        c = port_center_switch(port.row, port.col)
         lines.append(f'<site name="{port.site}" pos="{vec(c)}" xyaxes="0 -1 0 0 0 -1" '
                      f'size="0.002" group="4" rgba="1 0 0 1"/>')
     for n in sorted(set(occupied)):

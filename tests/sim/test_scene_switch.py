@@ -8,15 +8,8 @@ import pytest
 
 from bt_cable.sim.scene import SceneSpec
 from bt_cable.sim.scene.errors import SceneConfigError
-from bt_cable.sim.scene.switch import (
-    N_COLS,
-    PORT_PITCH_X,
-    PORT_PITCH_Y,
-    SwitchLayout,
-    port_number,
-    port_position,
-    switch_xml,
-)
+from bt_cable.sim.scene.switch import SwitchLayout, switch_xml
+from bt_cable.task import N_COLS, PORT_PITCH_X, PORT_PITCH_Y, TaskError, port_number, port_position
 
 
 def _site_frame(model: mujoco.MjModel, data: mujoco.MjData, name: str):
@@ -75,11 +68,11 @@ def test_numbering_round_trips_and_rejects_bad_ports() -> None:
     assert port_number(0, 0) == 1 and port_number(1, 0) == 2 and port_number(0, 7) == 15
     for n in range(1, 33):
         assert port_number(*port_position(n)) == n
-    with pytest.raises(SceneConfigError, match=r"1\.\.32"):
+    with pytest.raises(TaskError, match=r"1\.\.32"):
         port_position(33)
-    with pytest.raises(SceneConfigError, match="row"):
+    with pytest.raises(TaskError, match="row"):
         port_number(2, 0)
-    with pytest.raises(SceneConfigError):
+    with pytest.raises(TaskError):
         switch_xml(SwitchLayout.at((0.7, 0.0, 0.3)), [0])
 
 
