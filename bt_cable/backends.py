@@ -6,11 +6,10 @@ import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from bt_cable.errors import BackendError, ConfigurationError
 from bt_cable.robots.interface import Cell
-from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 #: Backend name -> "module:function" of its factory, imported only when selected.
 BACKENDS: dict[str, str] = {
@@ -24,13 +23,20 @@ BACKENDS: dict[str, str] = {
 class BackendOptions:
     """What a backend factory needs to build a cell.
 
+    The core reads only `seed`, `rate_hz` and `out_dir`. The scene request (`scene`,
+    `cables`, `segments`, `port_state`, `env_class`) and `extra` are passed to the backend
+    as given: each backend validates what it uses in its `check_options` (see
+    `check_backend_options`) and its factory, and says what it refuses.
+
     Attributes:
         seed: Seed of the backend's random generator (scene randomization, noise).
         scene: Name of a scene preset, or None for the backend's default.
         cables: Number of cables around the port, or None for the preset's.
         segments: Segments per cable, or None for the preset's.
-        port_state: "empty", "occupied", or None for the preset's.
-        env_class: Clutter class ("structured", "semi-chaotic", "chaotic"), or None.
+        port_state: "empty", "occupied" (`bt_cable.task.PORT_STATES`), or None for the
+            backend's default.
+        env_class: Clutter class (`bt_cable.task.ENV_CLASSES`: "structured",
+            "semi-chaotic", "chaotic"), or None.
         rate_hz: Rate at which the tree is ticked [Hz]; the backend may use it to pick
             its control step.
         out_dir: Run folder the backend may write into (renders, logs), or None.
@@ -48,18 +54,6 @@ class BackendOptions:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.port_state is not None and self.port_state not in PORT_STATES:
-            raise ConfigurationError(
-                f"port_state must be one of {', '.join(PORT_STATES)}; got {self.port_state!r}"
-            )
-        if self.env_class is not None and self.env_class not in ENV_CLASSES:
-            raise ConfigurationError(
-                f"env_class must be one of {', '.join(ENV_CLASSES)}; got {self.env_class!r}"
-            )
-        for name in ("cables", "segments"):
-            value = getattr(self, name)
-            if value is not None and value < 1:
-                raise ConfigurationError(f"{name} must be at least 1; got {value}")
         if not self.rate_hz > 0:
             raise ConfigurationError(f"rate_hz must be positive; got {self.rate_hz}")
 
@@ -71,6 +65,18 @@ class BackendOptions:
 
 
 BackendFactory = Callable[[BackendOptions], Cell]
+
+
+class SettledScene(Protocol):
+    """A backend's scene, generated and settled once so that many trials start from it.
+
+    Opaque to the core: it is made by `settle_scene` and handed back to
+    `create_backend_from`; the evaluation reads only its settle time.
+    """
+
+    @property
+    def settle_wall_time(self) -> float:
+        """Wall time spent settling [s]."""
 
 
 def backend_names() -> list[str]:
@@ -117,6 +123,42 @@ def check_backend_options(name: str, options: BackendOptions,
     check = getattr(module, "check_options", None)
     if callable(check):
         check(options)
+
+
+def settle_scene(name: str, options: BackendOptions,
+                 table: Mapping[str, str] | None = None) -> SettledScene:
+    """Generate and settle the scene of `options` once, for `create_backend_from`.
+
+    A backend that can start many cells from one scene (the sim: common random numbers
+    across policies) defines `settle_scene(options)` and `create_backend_from(settled)`.
+
+    Raises:
+        BackendError: Unknown backend, one that cannot settle a scene, or its failure.
+    """
+    settled: SettledScene = _backend_function(name, "settle_scene", table)(options)
+    return settled
+
+
+def create_backend_from(name: str, settled: SettledScene,
+                        table: Mapping[str, str] | None = None) -> Cell:
+    """A fresh cell of backend `name` starting from a scene of its `settle_scene`.
+
+    Raises:
+        BackendError: Unknown backend, one that cannot start from a settled scene, or its
+            failure.
+    """
+    cell: Cell = _backend_function(name, "create_backend_from", table)(settled)
+    return cell
+
+
+def _backend_function(name: str, attr: str,
+                      table: Mapping[str, str] | None) -> Callable[..., Any]:
+    module, _, _ = _backend_module(name, table)
+    function = getattr(module, attr, None)
+    if not callable(function):
+        raise BackendError(f"backend {name!r} has no {attr}: it cannot start trials from "
+                           f"a settled scene")
+    return function
 
 
 def _backend_module(name: str, table: Mapping[str, str] | None) -> tuple[Any, str, str]:

@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from bt_cable.backends import BackendOptions
-from bt_cable.errors import BackendError, BtCableError
+from bt_cable.errors import BackendError, BtCableError, ConfigurationError
 from bt_cable.perception.clearance import clearance_region_mask, occlusion_fraction
 from bt_cable.robots.interface import (
     CameraFrame,
@@ -27,6 +27,7 @@ from bt_cable.sim.arm import SimArm
 from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
 from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scene, settle
 from bt_cable.sim.scene.switch import XCVR_HEIGHT
+from bt_cable.task import check_env_class, check_port_state
 
 #: A joint speed above this [rad/s or m/s] means the physics has diverged. Light cable
 #: twist DOFs can spin at a few thousand rad/s after settling and damp out harmlessly,
@@ -35,6 +36,12 @@ DIVERGENCE_SPEED = 1.0e5
 
 _INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                          mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+GEOMETRY_KEYS = ("switch_face_center", "target_port", "chopstick_base", "gripper_base")
+"""Scene geometry that `options.extra` may give in place of the preset's (SceneConfig's
+fields of those names): the hardware dry run passes its configured switch, target port
+and arm bases."""
 
 
 @dataclass(frozen=True)
@@ -80,12 +87,18 @@ class SimSettings:
 
     @staticmethod
     def from_extra(extra: dict[str, Any]) -> SimSettings:
+        """The settings in a backend's `extra` (scene geometry keys are left to
+        `scene_config`).
+
+        Raises:
+            BackendError: An unknown key or a negative time, noise or force.
+        """
         known = set(SimSettings.__dataclass_fields__)
-        unknown = sorted(set(extra) - known)
+        unknown = sorted(set(extra) - known - set(GEOMETRY_KEYS))
         if unknown:
             raise BackendError(f"sim backend: unknown option(s) {', '.join(unknown)}; "
-                               f"known: {', '.join(sorted(known))}")
-        settings = SimSettings(**extra)
+                               f"known: {', '.join(sorted(known | set(GEOMETRY_KEYS)))}")
+        settings = SimSettings(**{k: v for k, v in extra.items() if k in known})
         if min(settings.settle_time, settings.port_noise, settings.cable_abort_force,
                settings.cable_abort_time) < 0:
             raise BackendError("sim backend: settle_time, port_noise, cable_abort_force and "
@@ -299,7 +312,7 @@ def _clear_cables_for(model: mujoco.MjModel, base_body: str) -> None:
 
 
 def scene_config(options: BackendOptions) -> SceneConfig:
-    """The scene a set of backend options asks for."""
+    """The scene a set of backend options asks for (geometry keys of `extra` included)."""
     kwargs: dict[str, Any] = {"preset": options.scene or "default"}
     if options.cables is not None:
         kwargs["n_cables"] = options.cables
@@ -315,6 +328,7 @@ def scene_config(options: BackendOptions) -> SceneConfig:
         kwargs["edge_length"] = settings.edge_length
     if settings.port_edge_length is not None:
         kwargs["port_edge_length"] = settings.port_edge_length
+    kwargs.update({k: options.extra[k] for k in GEOMETRY_KEYS if k in options.extra})
     return SceneConfig(**kwargs)
 
 
@@ -324,8 +338,16 @@ def check_options(options: BackendOptions) -> None:
 
     Raises:
         BackendError: Unknown or invalid sim settings in `options.extra`.
+        TaskError: A port state or environment class outside the task vocabulary.
+        ConfigurationError: Fewer than one cable or segment.
         SceneConfigError: A scene option the generator refuses (preset, cable count...).
     """
+    check_port_state(options.port_state)
+    check_env_class(options.env_class)
+    for name in ("cables", "segments"):
+        value = getattr(options, name)
+        if value is not None and value < 1:
+            raise ConfigurationError(f"{name} must be at least 1; got {value}")
     SimSettings.from_extra(dict(options.extra))
     scene_config(options).resolved()
 

@@ -55,7 +55,9 @@ from bt_cable.eval.sweep import (
     parse_seeds,
 )
 from bt_cable.language.references import did_you_mean
-from bt_cable.language.yaml_source import (
+from bt_cable.params import Dimension, parse_quantity
+from bt_cable.task import ENV_CLASSES, PORT_STATES
+from bt_cable.yaml_source import (
     YMapping,
     YNode,
     YSequence,
@@ -64,8 +66,6 @@ from bt_cable.language.yaml_source import (
     plain,
     read_source,
 )
-from bt_cable.params import Dimension, parse_quantity
-from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 T = TypeVar("T")
 

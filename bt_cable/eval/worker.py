@@ -8,15 +8,19 @@ import socket
 import time
 import traceback
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from bt_cable.errors import ConfigurationError
+from bt_cable.backends import BackendOptions, SettledScene, create_backend_from, settle_scene
+from bt_cable.errors import BackendError, ConfigurationError
+from bt_cable.eval.density import density_grid
 from bt_cable.eval.record import TrialKey, TrialRecord
 from bt_cable.eval.sweep import SceneGroup, TreeTask
+from bt_cable.language.builder import build_tree
+from bt_cable.robots.interface import ClearanceMeasurement, ClearanceProbe
+from bt_cable.trial import ClearanceSettings, run_trial
 
-if TYPE_CHECKING:
-    from bt_cable.robots.interface import ClearanceMeasurement
-    from bt_cable.sim.backend import SettledScene
+#: The backend sweeps run on (through `bt_cable.backends`, never importing it directly).
+SWEEP_BACKEND = "sim"
 
 
 class SceneCache:
@@ -36,16 +40,13 @@ class SceneCache:
         if self._error is not None:
             raise self._error
         if self._settled is None:
-            from bt_cable.backends import BackendOptions
-            from bt_cable.sim.backend import settle_scene
-
             s, settings = self.group.scene, self.group.settings
             options = BackendOptions(
                 seed=s.seed, scene=s.preset, cables=settings.cables,
                 segments=settings.segments, port_state=s.port_state, env_class=s.env_class,
                 rate_hz=settings.tick_rate_hz, extra=dict(settings.backend))
             try:
-                self._settled = settle_scene(options)
+                self._settled = settle_scene(SWEEP_BACKEND, options)
             except Exception as exc:
                 self._error = exc
                 raise
@@ -127,14 +128,14 @@ def simulate_trial(scene: SceneCache, tree: TreeTask, group: SceneGroup) -> Tria
     Clearance is measured before and after by `run_trial` with the sweep's region and
     threshold; the same measurements give the cable density grids.
     """
-    from bt_cable.language.builder import build_tree
-    from bt_cable.sim.backend import create_backend_from
-    from bt_cable.trial import ClearanceSettings, run_trial
-
     settled = scene.get()
     settings = group.settings
     root = build_tree(tree.spec)
-    cell = create_backend_from(settled)
+    cell = create_backend_from(SWEEP_BACKEND, settled)
+    if not isinstance(cell, ClearanceProbe):
+        cell.close()
+        raise BackendError(f"backend {SWEEP_BACKEND!r} cannot measure clearance on its own; "
+                           f"a sweep needs a ClearanceProbe cell")
     measurements: list[ClearanceMeasurement] = []
     measure = cell.measure_clearance
 
@@ -164,8 +165,6 @@ def record_from_result(key: TrialKey, tree: TreeTask, result: dict[str, Any],
     The first measurement is the one before the run; when the result has clearance (the
     cell was healthy at the end), the last one is the one after.
     """
-    from bt_cable.eval.density import density_grid
-
     clearance = result.get("clearance")
     failed = result.get("failed_leaf") or {}
     before = density_grid(measurements[0], cols, rows) if measurements else None

@@ -16,7 +16,7 @@ from bt_cable.language.references import (
     has_partial_reference,
     reference_name,
 )
-from bt_cable.language.yaml_source import (
+from bt_cable.yaml_source import (
     YMapping,
     YNode,
     YScalar,

@@ -17,7 +17,7 @@ from bt_cable.language.references import (
     reference_name,
 )
 from bt_cable.language.spec import NodeSpec
-from bt_cable.language.yaml_source import YMapping, YNode, YScalar, describe
+from bt_cable.yaml_source import YMapping, YNode, YScalar, describe
 
 if TYPE_CHECKING:
     from bt_cable.language.validate import FileContext, TreeChecker

@@ -20,10 +20,10 @@ from bt_cable.language.references import (
     unknown_reference_message,
 )
 from bt_cable.language.spec import NodeSpec
-from bt_cable.language.yaml_source import YMapping, YNode, YScalar, YSequence, describe, plain
 from bt_cable.limits import MAX_TREE_DEPTH, MAX_TREE_NODES
 from bt_cable.params import Param
 from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.yaml_source import YMapping, YNode, YScalar, YSequence, describe, plain
 
 RESERVED = ("name", "id")
 NODE_ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")

@@ -1,6 +1,12 @@
 """The task's vocabulary, shared by the core, the sim, the hardware and the evaluation."""
 
-from bt_cable.task.conditions import ENV_CLASSES, PORT_STATES, EnvClass
+from bt_cable.task.conditions import (
+    ENV_CLASSES,
+    PORT_STATES,
+    EnvClass,
+    check_env_class,
+    check_port_state,
+)
 from bt_cable.task.errors import TaskError
 from bt_cable.task.ports import (
     LEAD_IN,
@@ -34,6 +40,8 @@ __all__ = [
     "R_SWITCH_PORT",
     "EnvClass",
     "TaskError",
+    "check_env_class",
+    "check_port_state",
     "port_center_switch",
     "port_number",
     "port_pose_world",

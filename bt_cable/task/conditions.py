@@ -40,3 +40,23 @@ class EnvClass(Enum):
 
 ENV_CLASSES = tuple(e.flag for e in EnvClass)
 """Environment class names as written on command lines: structured, semi-chaotic, chaotic."""
+
+
+def check_port_state(value: str | None) -> None:
+    """Refuse a requested port state outside PORT_STATES (None: the backend's default).
+
+    Raises:
+        TaskError: Naming the valid states.
+    """
+    if value is not None and value not in PORT_STATES:
+        raise TaskError(f"port_state must be one of {', '.join(PORT_STATES)}; got {value!r}")
+
+
+def check_env_class(value: str | None) -> None:
+    """Refuse a requested environment class outside ENV_CLASSES (None: the default).
+
+    Raises:
+        TaskError: Naming the valid classes, as spelt on command lines.
+    """
+    if value is not None and value not in ENV_CLASSES:
+        raise TaskError(f"env_class must be one of {', '.join(ENV_CLASSES)}; got {value!r}")

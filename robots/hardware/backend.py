@@ -30,6 +30,7 @@ from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig
 from bt_cable.robots.interface import Arm, Cell, Clock, Fault, PortInfo
+from bt_cable.task import check_port_state
 
 log = logging.getLogger(__name__)
 
@@ -296,11 +297,14 @@ def cell_config_path(options: BackendOptions) -> str:
 
 def check_options(options: BackendOptions) -> None:
     """Validate `options` without connecting to anything: a cell configuration is
-    given and no unknown option is (the file itself is checked by `load_cell_config`).
+    given, no unknown option is and a requested port state is one of the task's (the file
+    itself is checked by `load_cell_config`; the sim's scene options are ignored here).
 
     Raises:
         BackendError: As `cell_config_path`.
+        TaskError: A port state outside `bt_cable.task.PORT_STATES`.
     """
+    check_port_state(options.port_state)
     cell_config_path(options)
 
 

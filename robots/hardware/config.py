@@ -33,16 +33,6 @@ from bt_cable.errors import (
     InputFileError,
     Location,
 )
-from bt_cable.language.yaml_source import (
-    YMapping,
-    YNode,
-    YScalar,
-    YSequence,
-    describe,
-    describe_kind,
-    parse_yaml,
-    read_source,
-)
 from bt_cable.params import Dimension, parse_quantity
 from bt_cable.robots.hardware.dynamixel_hinge import HingeConfig
 from bt_cable.robots.hardware.realsense import RealSenseConfig
@@ -52,6 +42,16 @@ from bt_cable.robots.hardware.ur_arm import UrArmConfig
 from bt_cable.robots.pose import Pose, rotation_about
 from bt_cable.task import N_PORTS, PORT_HEIGHT, PORT_STATES, PORT_WIDTH
 from bt_cable.task import port_pose_world as panel_port_pose_world
+from bt_cable.yaml_source import (
+    YMapping,
+    YNode,
+    YScalar,
+    YSequence,
+    describe,
+    describe_kind,
+    parse_yaml,
+    read_source,
+)
 
 T = TypeVar("T")
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from bt_cable.backends import BackendOptions
+from bt_cable.backends import BackendOptions, create_backend
 from bt_cable.errors import BackendError, BtCableError
 from bt_cable.robots.hardware.config import CellConfig, port_pose_world
 from bt_cable.robots.hardware.safety import EnvelopeGuardedArm
@@ -30,6 +30,9 @@ from bt_cable.robots.interface import (
     Gripper,
     PortInfo,
 )
+
+#: The backend the dry run builds its cell with (looked up in `bt_cable.backends.BACKENDS`).
+SIM_BACKEND = "sim"
 
 #: Yaw of both arm bases in the sim (their x axis points away from the switch) [rad].
 SIM_BASE_YAW = np.pi
@@ -216,9 +219,6 @@ def create_dry_run_cell(config: CellConfig, options: BackendOptions) -> DryRunCe
     Raises:
         BackendError: The sim cannot model the configured geometry, or fails to build.
     """
-    from bt_cable.sim.backend import SceneReport, SimCell, SimSettings, scene_config
-    from bt_cable.sim.scene.cell import build, generate_scene, settle
-
     notes: list[str] = []
     task = config.task
     port_state = options.port_state or task.port_state
@@ -231,27 +231,18 @@ def create_dry_run_cell(config: CellConfig, options: BackendOptions) -> DryRunCe
             notes.append(f"{setup.arm.name} arm: the sim mounts the base at yaw 180 deg, "
                          f"upright; the configured base has yaw {np.degrees(yaw):.1f} deg, "
                          f"tilt {tilt:.1f} deg (positions are taken from the configuration)")
-    try:
-        scene = dataclasses.replace(
-            scene_config(dataclasses.replace(options, port_state=port_state, extra={})),
-            switch_face_center=task.switch_face_center, target_port=task.target_port,
-            chopstick_base=_xyz(chop.arm.base_pose_world.translation),
-            gripper_base=_xyz(grip.arm.base_pose_world.translation))
-        settings = SimSettings()
-        scene_rng, noise_rng = np.random.default_rng(options.seed).spawn(2)
-        spec = generate_scene(scene, scene_rng)
-        model, data = build(spec)
-        report = settle(model, data, settings.settle_time)
-        sim = SimCell(spec, model, data, noise_rng, settings)
+    geometry = {"switch_face_center": task.switch_face_center,
+                "target_port": task.target_port,
+                "chopstick_base": _xyz(chop.arm.base_pose_world.translation),
+                "gripper_base": _xyz(grip.arm.base_pose_world.translation)}
+    try:  # through the backend table, as any other caller: robots/ never imports sim/
+        sim: Any = create_backend(SIM_BACKEND, dataclasses.replace(
+            options, port_state=port_state, extra=geometry))
     except BtCableError as exc:
         raise BackendError(f"dry run: the sim cannot build the configured cell: {exc}") \
             from exc
-    sim.scene_report = SceneReport(seed=options.seed, scene=spec.randomization(),
-                                   settle_wall_time=report.wall_time,
-                                   settle_kinetic_energy=report.kinetic_energy,
-                                   build_wall_time=0.0)
     configured = port_pose_world(task)
-    dp, dr = configured.error_to(spec.target_pose_world)
+    dp, dr = configured.error_to(sim.spec.target_pose_world)
     if dp > 1e-6 or dr > 1e-6:
         notes.append(f"task.port_pose differs from the sim's port {task.target_port} by "
                      f"{dp * 1000:.1f} mm and {np.degrees(dr):.2f} deg (the sim uses its own)")

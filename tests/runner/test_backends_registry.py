@@ -61,15 +61,26 @@ def test_create_backend_passes_options_and_checks_result() -> None:
         create_backend("notacell", BackendOptions(), TABLE)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"port_state": "full"}, "port_state must be one of empty, occupied"),
-    ({"env_class": "messy"}, "env_class must be one of structured, semi-chaotic, chaotic"),
-    ({"cables": 0}, "cables must be at least 1"),
-    ({"rate_hz": 0.0}, "rate_hz must be positive"),
+def test_the_core_validates_only_what_it_reads() -> None:
+    with pytest.raises(ConfigurationError, match="rate_hz must be positive"):
+        BackendOptions(rate_hz=0.0)
+    # The scene request passes through the core unchanged; its backend judges it.
+    options = BackendOptions(port_state="full", env_class="messy", cables=0)
+    assert (options.port_state, options.env_class, options.cables) == ("full", "messy", 0)
+
+
+@pytest.mark.parametrize("backend, kwargs, message", [
+    ("sim", {"port_state": "full"}, "port_state must be one of empty, occupied; got 'full'"),
+    ("sim", {"env_class": "messy"},
+     "env_class must be one of structured, semi-chaotic, chaotic; got 'messy'"),
+    ("sim", {"cables": 0}, "cables must be at least 1; got 0"),
+    ("sim", {"segments": 0}, "segments must be at least 1; got 0"),
+    ("hardware", {"port_state": "full"}, "port_state must be one of empty, occupied"),
 ])
-def test_options_are_validated(kwargs: dict[str, object], message: str) -> None:
+def test_backends_validate_their_scene_options(backend: str, kwargs: dict[str, object],
+                                               message: str) -> None:
     with pytest.raises(ConfigurationError, match=message):
-        BackendOptions(**kwargs)  # type: ignore[arg-type]
+        check_backend_options(backend, BackendOptions(**kwargs))  # type: ignore[arg-type]
 
 
 def test_backend_checks_its_options_without_building() -> None:
