@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import py_trees
 
@@ -175,18 +175,25 @@ def _format_param(name: str, value: Any, param: Param | None) -> str:
     return f"{name}={value}"
 
 
+@runtime_checkable
+class ConfirmsFirst(Protocol):
+    """A node that can ask before acting: every `bt_cable.leaf.Leaf` (which imports this
+    module, so the policy reaches leaves by this method, not by their class)."""
+
+    def set_autonomy(self, policy: AutonomyPolicy | str | None) -> None:
+        """Ask the operator before acting when `policy` requires it (None: never ask)."""
+
+
 def apply_autonomy(root: py_trees.behaviour.Behaviour, policy: AutonomyPolicy | str) -> int:
     """Give every leaf of a built tree the policy; returns how many leaves will ask.
 
     Same effect as `setup(..., autonomy=policy)`, for callers (bt-run) whose runner
     calls `setup` without it; later `setup` calls without `autonomy=` keep it.
     """
-    from bt_cable.leaf import Leaf  # here: bt_cable.leaf imports this module
-
     resolved = AutonomyPolicy.parse(policy)
     asking = 0
     for node in root.iterate():
-        if isinstance(node, Leaf):
+        if isinstance(node, ConfirmsFirst):
             node.set_autonomy(resolved)
             asking += resolved.needs_confirmation(node)
     return asking

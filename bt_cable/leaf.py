@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import py_trees
 
+from bt_cable.autonomy import AutonomyPolicy, Confirmation, ConfirmState
 from bt_cable.errors import BackendError
 from bt_cable.params import Param, resolve_params
 from bt_cable.robots.interface import Cell
 
 if TYPE_CHECKING:
-    from bt_cable.autonomy import AutonomyPolicy, Confirmation
     from bt_cable.operator import Operator
 
 Status = py_trees.common.Status
@@ -100,8 +100,6 @@ class Leaf(py_trees.behaviour.Behaviour):
 
     def set_autonomy(self, policy: AutonomyPolicy | str | None) -> None:
         """Ask the operator before acting when `policy` requires it (None: never ask)."""
-        from bt_cable.autonomy import AutonomyPolicy
-
         self._autonomy = None if policy is None else AutonomyPolicy.parse(policy)
 
     @property
@@ -137,8 +135,6 @@ class Leaf(py_trees.behaviour.Behaviour):
         if self.outcome is not None:
             return self.outcome.status
         if self._confirmation is not None:
-            from bt_cable.autonomy import ConfirmState
-
             confirmation = self._confirmation
             state = confirmation.poll(self.elapsed())
             if state is ConfirmState.WAITING:

@@ -14,6 +14,8 @@ small YAML file, so that a calibration made once at the cell is reused by every 
 
 from __future__ import annotations
 
+import argparse
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -331,9 +333,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     Each ``--pair RGB.png MASK.png`` is a colour image and its hand-labelled mask (any
     non-zero pixel is cable). Prints the fit's IoU per image; returns the exit status.
     """
-    import argparse
-    import sys
-
     parser = argparse.ArgumentParser(
         prog="python -m bt_cable.perception.segmentation",
         description="Fit the cable segmentation's colour model to labelled images.")

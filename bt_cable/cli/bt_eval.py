@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sqlite3
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +18,11 @@ from bt_cable.cli.common import (
     run_guarded,
 )
 from bt_cable.errors import ConfigurationError
+from bt_cable.eval.executors import make_executor
+from bt_cable.eval.report import REPORT_DIR, load_summary, write_report
+from bt_cable.eval.run import run_sweep
+from bt_cable.eval.store import STORE_FILE, ResultStore
+from bt_cable.eval.sweep_file import SweepSource, read_sweep_file, sweep_from_mapping
 from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 PROG = "bt-eval"
@@ -108,8 +115,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    import sqlite3
-
     try:
         if args.command == "run":
             return _run(args)
@@ -128,8 +133,6 @@ def _error(message: str, status: int) -> int:
 
 def sweep_mapping(args: argparse.Namespace) -> tuple[dict[str, Any], Path | None]:
     """The sweep mapping of the file (if any) with the flags laid over it."""
-    from bt_cable.eval.sweep_file import SweepSource, read_sweep_file
-
     data: dict[str, Any] = {}
     base: Path | None = None
     if args.sweep_file is not None:
@@ -157,10 +160,6 @@ def sweep_mapping(args: argparse.Namespace) -> tuple[dict[str, Any], Path | None
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bt_cable.eval.executors import make_executor
-    from bt_cable.eval.run import run_sweep
-    from bt_cable.eval.sweep_file import sweep_from_mapping
-
     data, base = sweep_mapping(args)
     where = str(args.sweep_file) if args.sweep_file is not None else "sweep"
     sweep = sweep_from_mapping(data, base=base, default_name=args.out.resolve().name,
@@ -176,8 +175,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from bt_cable.eval.report import REPORT_DIR, load_summary, write_report
-
     if not 0.0 < args.max_threshold <= 1.0:
         raise UsageError(f"--max-threshold must be in (0, 1], got {args.max_threshold}")
     summary = load_summary(args.run, args.sweep, args.max_threshold)
@@ -189,9 +186,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _status(args: argparse.Namespace) -> int:
-    from collections import Counter
 
-    from bt_cable.eval.store import STORE_FILE, ResultStore
 
     path = args.run / STORE_FILE if args.run.is_dir() else args.run
     if not path.is_file():

@@ -29,7 +29,12 @@ from bt_cable.cli.common import (
     run_guarded,
 )
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError
+from bt_cable.language.builder import build_tree
+from bt_cable.language.catalogue import format_catalogue
+from bt_cable.language.loader import check_tree, load_tree, parse_set_option
+from bt_cable.language.schema import json_schema
 from bt_cable.limits import MAX_SEED
+from bt_cable.nodes import default_registry
 from bt_cable.operator_channels import (
     AUDIT_FILE,
     OPERATOR_CHOICES,
@@ -43,6 +48,7 @@ from bt_cable.recording.render_text import GLYPHS, colour_enabled, render_text
 from bt_cable.recording.run_folder import SNAPSHOT_MODES, RunFolder
 from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
+from bt_cable.robots.hardware.config import CellConfigError, load_cell_config
 from bt_cable.robots.interface import Cell
 from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord, stop_requested, stop_signals
 from bt_cable.task import ENV_CLASSES, PORT_STATES
@@ -162,16 +168,10 @@ def _error(message: str, status: int) -> int:
 
 def _dispatch(args: argparse.Namespace) -> int:
     if args.list_nodes or args.schema:
-        from bt_cable.nodes import default_registry
-
         registry = default_registry()
         if args.list_nodes:
-            from bt_cable.language.catalogue import format_catalogue
-
             sys.stdout.write(format_catalogue(registry))
         if args.schema:
-            from bt_cable.language.schema import json_schema
-
             print(json.dumps(json_schema(registry), indent=2))
         return EXIT_OK
     if not args.trees:
@@ -179,7 +179,6 @@ def _dispatch(args: argparse.Namespace) -> int:
     check_view_options(args)
     if args.draw:
         return draw_trees(args.trees, args.set, args.out)
-    from bt_cable.language.loader import parse_set_option
 
     overrides = dict(parse_set_option(text) for text in args.set)
     bad_cell = _check_cell_options(args)  # --check validates --cell too
@@ -196,8 +195,6 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _check(trees: Sequence[str], overrides: dict[str, str]) -> int:
-    from bt_cable.language.loader import check_tree
-
     status = EXIT_OK
     for tree in trees:
         diagnostics = check_tree(tree, overrides or None)
@@ -223,8 +220,6 @@ def _check_cell_options(args: argparse.Namespace) -> int | None:
     if args.cell is not None and not args.dry_run and args.backend != "hardware":
         raise UsageError("--cell is for --backend hardware (or --dry-run)")
     if args.cell is not None:
-        from bt_cable.robots.hardware.config import CellConfigError, load_cell_config
-
         try:
             load_cell_config(args.cell)
         except CellConfigError as exc:
@@ -268,9 +263,6 @@ def _dry_run_report(cell: Cell, stream: TextIO) -> int:
 
 def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
              several: bool) -> int:
-    from bt_cable.language.builder import build_tree
-    from bt_cable.language.loader import load_tree
-
     spec = load_tree(tree, overrides or None)
     root = build_tree(spec)
     factory = resolve_backend(args.backend)

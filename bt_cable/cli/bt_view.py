@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+import webbrowser
 from pathlib import Path
 
 from bt_cable.cli.common import EXIT_OK, ArgParser, parse_args, run_guarded
+from bt_cable.view.options import port_number
+from bt_cable.view.server import DEFAULT_HOST, DEFAULT_PORT, ReplaySource, ViewServer, is_loopback
 
 PROG = "bt-view"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The `bt-view` argument parser."""
-    from bt_cable.view.options import port_number
-    from bt_cable.view.server import DEFAULT_HOST, DEFAULT_PORT
-
     parser = ArgParser(
         prog=PROG,
         description="Replay a bt-cable run folder in a local web page: the tree coloured by "
@@ -47,8 +47,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from bt_cable.view.server import DEFAULT_HOST, ReplaySource, ViewServer, is_loopback
-
     source = ReplaySource(args.run)
     server = ViewServer(source, host=args.host or DEFAULT_HOST, port=args.port)
     print(f"{PROG}: replaying {args.run} at {server.url} (Ctrl-C to stop)", flush=True)
@@ -56,8 +54,6 @@ def _serve(args: argparse.Namespace) -> int:
         print(f"{PROG}: note: serving on {server.host}: every machine that reaches it can "
               "read this run folder's record, images and videos", file=sys.stderr)
     if args.open:
-        import webbrowser
-
         webbrowser.open(server.url)
     try:
         server.serve_forever()

@@ -232,6 +232,7 @@ class RayExecutor(Executor):
 
     def run(self, groups: Sequence[SceneGroup], emit: Emit) -> None:
         try:
+            # here: optional extra [ray]: imported only for the ray executor
             import ray
         except ImportError as exc:
             raise ConfigurationError(

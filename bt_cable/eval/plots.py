@@ -9,6 +9,7 @@ from bt_cable.eval.summary import Summary, curve_key, heatmap_key
 
 
 def _pyplot() -> Any:
+    # here: matplotlib is heavy: loaded only when a report draws its figures
     import matplotlib
 
     matplotlib.use("Agg")

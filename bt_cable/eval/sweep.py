@@ -18,6 +18,7 @@ from typing import Any
 
 from bt_cable.errors import ConfigurationError, Location, quote
 from bt_cable.eval.record import SceneKey, TrialKey
+from bt_cable.language.loader import load_tree
 from bt_cable.language.spec import TreeSpec
 from bt_cable.limits import MAX_SEED, MAX_SWEEP_SEEDS
 from bt_cable.perception.clearance import (
@@ -349,8 +350,6 @@ def load_tree_task(file: str | Path, *, name: str | None = None,
         TreeFileError: If the tree is invalid.
         ConfigurationError: If the file is missing or a port state unknown.
     """
-    from bt_cable.language.loader import load_tree
-
     path = resolve_tree_file(str(file), base)
     texts = {k: str(v) for k, v in (overrides or {}).items()}
     spec = load_tree(path, texts or None, override_locations=override_locations)

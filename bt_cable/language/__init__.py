@@ -2,8 +2,8 @@
 
 from bt_cable.language.builder import build_tree
 from bt_cable.language.loader import check_tree, load_tree, parse_set_option
-from bt_cable.language.meta import NodeMeta, meta_of
 from bt_cable.language.spec import NodeSpec, TreeSpec
+from bt_cable.node_meta import NodeMeta, meta_of
 
 __all__ = [
     "NodeMeta",

@@ -8,8 +8,8 @@ from typing import Any
 import py_trees
 
 from bt_cable.errors import RegistryError
-from bt_cable.language.meta import NodeMeta
 from bt_cable.language.spec import NodeSpec, TreeSpec
+from bt_cable.node_meta import NodeMeta
 from bt_cable.registry import Category, Registry
 
 Behaviour = py_trees.behaviour.Behaviour

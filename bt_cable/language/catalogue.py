@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bt_cable.language.control_types import ControlNodeType, SlotKind
+from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.language.describe_params import details, kind_text
 from bt_cable.registry import Category, NodeType, Registry
 

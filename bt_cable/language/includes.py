@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import TYPE_CHECKING
 
 from bt_cable.errors import Location
+from bt_cable.language.context import Checker, FileContext
 from bt_cable.language.header import read_header
 from bt_cable.language.references import (
     PARAM_NAME,
@@ -19,9 +19,6 @@ from bt_cable.language.references import (
 from bt_cable.language.spec import NodeSpec
 from bt_cable.yaml_source import YMapping, YNode, YScalar, describe
 
-if TYPE_CHECKING:
-    from bt_cable.language.validate import FileContext, TreeChecker
-
 INCLUDE_KEYS = ("file", "params", "name")
 
 
@@ -31,11 +28,9 @@ def include_display(including: str, file: str) -> str:
 
 
 def expand_include(
-    checker: TreeChecker, key: YScalar, body: YNode | None, ctx: FileContext
+    checker: Checker, key: YScalar, body: YNode | None, ctx: FileContext
 ) -> NodeSpec | None:
     """Validate an include site and the included file; return the included root node."""
-    from bt_cable.language.validate import FileContext
-
     if not isinstance(body, YMapping):
         checker.error(key.loc, "include needs a mapping {file: <path>, params: {...}, "
                       "name: <display name>}")
@@ -95,7 +90,7 @@ def expand_include(
 
 
 def _site_params(
-    checker: TreeChecker, node: YNode | None, declared: Scope, display: str, ctx: FileContext
+    checker: Checker, node: YNode | None, declared: Scope, display: str, ctx: FileContext
 ) -> Scope | None:
     if node is None:
         return {}

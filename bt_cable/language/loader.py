@@ -15,6 +15,7 @@ from bt_cable.language.header import read_header
 from bt_cable.language.references import PARAM_NAME, ParamValue, Scope, did_you_mean
 from bt_cable.language.spec import TreeSpec
 from bt_cable.language.validate import FileContext, TreeChecker
+from bt_cable.nodes import default_registry
 from bt_cable.registry import Registry
 
 _SET = re.compile(r"^\s*([^=\s]+)\s*=(.*)$")
@@ -49,8 +50,6 @@ def override_value(text: str) -> Any:
 
 
 def _default_registry() -> Registry:
-    from bt_cable.nodes import default_registry
-
     return default_registry()
 
 

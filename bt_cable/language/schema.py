@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from bt_cable.language.control_types import ControlNodeType, SlotKind
+from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.language.describe_params import details, kind_text
 from bt_cable.language.header import AUTONOMY_LEVELS, FORMAT_VERSION
 from bt_cable.params import Kind, Param

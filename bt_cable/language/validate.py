@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
+from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.errors import Diagnostic, Location, ParameterError
-from bt_cable.language.control_types import ControlNodeType, SlotKind
-from bt_cable.language.header import FileHeader
+from bt_cable.language.context import FileContext, Resolved
+from bt_cable.language.includes import expand_include
 from bt_cable.language.references import (
-    Scope,
     closest,
     did_you_mean,
     display_name_problem,
@@ -28,31 +26,6 @@ from bt_cable.yaml_source import YMapping, YNode, YScalar, YSequence, describe, 
 RESERVED = ("name", "id")
 NODE_ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 INCLUDE = "include"
-
-
-@dataclass
-class FileContext:
-    """Validation state for one file (one include instance).
-
-    Attributes:
-        header: The file's top level.
-        scope: Tree parameters visible in this file (defaults plus overrides).
-        chain: Resolved paths and display names of the include chain, this file last.
-        ids: Node ids seen in this file -> where first written.
-    """
-
-    header: FileHeader
-    scope: Scope
-    chain: tuple[tuple[Path, str], ...]
-    ids: dict[str, Location] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Resolved:
-    """A value after `${ref}` substitution; `note` says where a referenced value came from."""
-
-    value: Any
-    note: str = ""
 
 
 class TreeChecker:
@@ -162,8 +135,6 @@ class TreeChecker:
             self.error(type_key.loc, f"a node type must be a name, got {describe(type_key)}")
             return None
         if type_name == INCLUDE:
-            from bt_cable.language.includes import expand_include
-
             return expand_include(self, type_key, body, ctx)
         if type_name not in self.registry:
             hint = did_you_mean(type_name, [*self.registry.names(), INCLUDE])

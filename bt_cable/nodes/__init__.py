@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import importlib
 
+from bt_cable.nodes import composites, decorators  # importing them registers them
 from bt_cable.registry import REGISTRY, Registry
 
 
 def default_registry() -> Registry:
     """The global REGISTRY with composites, decorators and (when present) bt_cable.leaves."""
-    from bt_cable.nodes import composites, decorators  # noqa: F401  (registers on import)
-
     try:
         importlib.import_module("bt_cable.leaves")
     except ModuleNotFoundError as error:
@@ -21,8 +20,6 @@ def default_registry() -> Registry:
 
 def control_registry() -> Registry:
     """A fresh Registry holding only the composites and decorators (for tests and tools)."""
-    from bt_cable.nodes import composites, decorators
-
     registry = Registry()
     composites.register(registry)
     decorators.register(registry)

@@ -7,8 +7,8 @@ from typing import Any
 
 import py_trees
 
+from bt_cable.control_types import ControlNodeType, Slot, SlotKind
 from bt_cable.errors import ParameterError
-from bt_cable.language.control_types import ControlNodeType, Slot, SlotKind
 from bt_cable.params import Kind, Param
 from bt_cable.registry import REGISTRY, Category, Registry
 

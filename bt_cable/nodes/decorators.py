@@ -12,10 +12,10 @@ from typing import Any
 
 import py_trees
 
+from bt_cable.control_types import ControlNodeType, Slot, SlotKind
 from bt_cable.errors import BackendError, ParameterError
-from bt_cable.language.control_types import ControlNodeType, Slot, SlotKind
-from bt_cable.language.meta import meta_of
 from bt_cable.leaf import Leaf
+from bt_cable.node_meta import meta_of
 from bt_cable.params import Dimension, Kind, Param
 from bt_cable.registry import REGISTRY, Category, Registry
 from bt_cable.robots.interface import Clock

@@ -7,7 +7,7 @@ from typing import Any
 
 import py_trees
 
-from bt_cable.language.meta import meta_of
+from bt_cable.node_meta import meta_of
 from bt_cable.params import Dimension, Param
 from bt_cable.registry import REGISTRY
 

@@ -9,7 +9,7 @@ from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
 
 if TYPE_CHECKING:
-    from bt_cable.runner import RunRecord
+    from bt_cable.recording.run_record import RunRecord
 
 
 class Recorder(Protocol):

@@ -31,7 +31,7 @@ from bt_cable.recording.snapshot import Snapshot, TickTracker
 from bt_cable.recording.tick_log import TickEvent, TickLogWriter, jsonable
 
 if TYPE_CHECKING:
-    from bt_cable.runner import RunRecord
+    from bt_cable.recording.run_record import RunRecord
 
 SNAPSHOT_MODES = ("every-change", "end", "none")
 RECORD_FORMAT = 1
@@ -180,6 +180,7 @@ class RunFolder:
             return
         self._saved_frames[path] = id(frame)
         try:
+            # here: opencv is heavy: loaded only when an image is written
             import cv2
             import numpy as np
         except ImportError as exc:  # pragma: no cover - opencv is a dependency

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 
 from bt_cable.errors import ConfigurationError
+from bt_cable.language.builder import build_tree
+from bt_cable.language.loader import load_tree
 from bt_cable.recording.render_svg import render_svg
+from bt_cable.recording.run_folder import write_atomic
 from bt_cable.recording.snapshot import TickTracker
 
 
@@ -23,9 +27,6 @@ def draw_tree(path: Path, overrides: Mapping[str, str] | None = None) -> str:
     Raises:
         TreeFileError: The tree file is invalid (located diagnostics).
     """
-    from bt_cable.language.builder import build_tree
-    from bt_cable.language.loader import load_tree
-
     spec = load_tree(path, dict(overrides) if overrides else None)
     root = build_tree(spec)
     return render_svg(TickTracker(root).snapshot(spec.name))
@@ -54,11 +55,8 @@ def run_tree_svg(folder: Path, record: Mapping[str, object]) -> str:
 def write_drawing(svg: str, out: Path | None) -> None:
     """Write the SVG to `out`, or to stdout when `out` is None."""
     if out is None:
-        import sys
-
         sys.stdout.write(svg)
         return
-    from bt_cable.recording.run_folder import write_atomic
 
     if out.parent and not out.parent.exists():
         raise ConfigurationError(f"cannot write {out}: folder {out.parent} does not exist")

@@ -35,7 +35,7 @@ from bt_cable.view.run_data import (
 )
 
 if TYPE_CHECKING:
-    from bt_cable.runner import RunRecord
+    from bt_cable.recording.run_record import RunRecord
 
 HEARTBEAT_TICKS = 25  # a tick without events still reports the clock every this many ticks
 FEED_PERIOD_S = 0.1  # the feed thread drains the queue this often [s of wall time]

@@ -10,7 +10,12 @@ from pathlib import Path
 from typing import Any
 
 from bt_cable.errors import ConfigurationError
+from bt_cable.language.loader import parse_set_option
 from bt_cable.recording.recorder import Recorder
+from bt_cable.view.draw import draw_tree, write_drawing
+from bt_cable.view.live import LiveView
+from bt_cable.view.server import DEFAULT_HOST, DEFAULT_PORT, LiveSource, ViewServer, is_loopback
+from bt_cable.view.video import PassiveViewer, VideoRecorder
 
 DEFAULT_VIDEO_FPS = 25.0
 DEFAULT_VIDEO_SIZE = (640, 480)
@@ -55,8 +60,6 @@ def _fps(text: str) -> float:
 
 def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the viewing flags to `bt-run`'s parser."""
-    from bt_cable.view.server import DEFAULT_HOST, DEFAULT_PORT
-
     group = parser.add_argument_group("watching a run")
     group.add_argument("--draw", action="store_true",
                        help="draw the tree (SVG, as the snapshots draw it) without running it; "
@@ -98,6 +101,7 @@ def check_view_options(args: argparse.Namespace) -> None:
         raise ConfigurationError("--video records the sim cameras; use --backend sim")
     if args.video:
         try:
+            # here: optional extra [video]: checked only when --video is given
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
             raise ConfigurationError("--video needs imageio-ffmpeg (pip install "
@@ -117,9 +121,6 @@ def draw_trees(trees: Sequence[str], settings: Sequence[str], out: Path | None) 
         settings: `--set` values ("comb.length=4cm").
         out: The SVG file, or None for stdout.
     """
-    from bt_cable.language.loader import parse_set_option
-    from bt_cable.view.draw import draw_tree, write_drawing
-
     overrides = dict(parse_set_option(text) for text in settings)
     for tree in trees:
         svg = draw_tree(Path(tree), overrides)
@@ -147,21 +148,14 @@ class ViewSession:
         self._closers: list[Any] = []
         self.server: Any = None
         if args.video:
-            from bt_cable.view.video import VideoRecorder
-
             video = VideoRecorder(cell, folder, fps=args.video_fps, size=args.video_size)
             self.recorders.append(video)
             self._closers.append(video.close)
         if args.show:
-            from bt_cable.view.video import PassiveViewer
-
             show = PassiveViewer(cell)
             self.recorders.append(show)
             self._closers.append(show.close)
         if args.view is not None:
-            from bt_cable.view.live import LiveView
-            from bt_cable.view.server import DEFAULT_HOST, LiveSource, ViewServer, is_loopback
-
             live = LiveView(folder, title, wait_for_client=args.view_wait)
             self.server = ViewServer(LiveSource(live.feed), host=args.view_host or DEFAULT_HOST,
                                      port=args.view).start()

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from bt_cable.errors import BtCableError, ConfigurationError
+from bt_cable.nodes import default_registry
 from bt_cable.operator_channels import AUDIT_FILE
 from bt_cable.recording.nodes import format_value
 from bt_cable.recording.render_svg import COLOURS
@@ -116,8 +117,6 @@ def node_params(events: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]
     Returns:
         Tree path -> {"type", "params" (SI), "param_text" (["name=value unit", ...])}.
     """
-    from bt_cable.nodes import default_registry
-
     registry = default_registry()
     nodes: dict[str, dict[str, Any]] = {}
     for event in events:

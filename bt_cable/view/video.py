@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import queue
 import threading
+import time as wall
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,7 +25,7 @@ from bt_cable.recording.tick_log import TickEvent
 from bt_cable.view.run_data import VIDEO_INDEX
 
 if TYPE_CHECKING:
-    from bt_cable.runner import RunRecord
+    from bt_cable.recording.run_record import RunRecord
 
 OVERVIEW_CAMERA = "overview"
 _END = None
@@ -34,6 +35,7 @@ class _Encoder:
     """One MP4 file fed from a queue by its own thread."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
+        # here: optional extra [video]: only a video recording needs ffmpeg
         import imageio_ffmpeg
 
         self.path = path
@@ -98,6 +100,7 @@ class VideoRecorder:
         model, data = getattr(cell, "model", None), getattr(cell, "data", None)
         if model is None or data is None:
             raise ConfigurationError("--video needs the sim backend (a MuJoCo model)")
+        # here: mujoco is heavy: bt-view replays and hardware runs never load it
         import mujoco
 
         if cameras is None:
@@ -127,6 +130,7 @@ class VideoRecorder:
 
     def start(self, tracker: TickTracker) -> None:
         """Open the renderer and one encoder per camera."""
+        # here: mujoco is heavy: bt-view replays and hardware runs never load it
         import mujoco
 
         self._renderer = mujoco.Renderer(self.model, self.size[1], self.size[0])
@@ -136,8 +140,6 @@ class VideoRecorder:
 
     def tick(self, tick: int, time: float, events: Sequence[TickEvent]) -> None:
         """Render every camera when a frame slot of backend time has passed."""
-        import time as wall
-
         if self.t0 is None:
             self.t0 = time
         due = int((time - self.t0) * self.fps + 1e-6) + 1 - self._next_frame
@@ -190,6 +192,7 @@ class PassiveViewer:
         self._handle: Any = None
 
     def start(self, tracker: TickTracker) -> None:
+        # here: mujoco.viewer needs a display: only for --show
         import mujoco.viewer
 
         try:

@@ -24,11 +24,12 @@ from bt_cable.robots.hardware.config import (
     port_opening,
     port_pose_world,
 )
+from bt_cable.robots.hardware.dry_run import create_dry_run_cell
 from bt_cable.robots.hardware.dynamixel_hinge import DynamixelHinge
 from bt_cable.robots.hardware.realsense import RealSenseCamera
 from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
-from bt_cable.robots.hardware.ur_arm import UrArmConfig
+from bt_cable.robots.hardware.ur_arm import UrArmConfig, UrRtdeArm
 from bt_cable.robots.interface import Arm, Cell, Clock, Fault, PortInfo
 from bt_cable.task import check_port_state
 
@@ -66,8 +67,6 @@ class ArmFactory(Protocol):
 
 
 def _ur_arm(config: UrArmConfig, envelope: SafetyEnvelope, clock: Clock) -> Arm:
-    from bt_cable.robots.hardware.ur_arm import UrRtdeArm
-
     return UrRtdeArm(config, envelope, clock)
 
 
@@ -322,7 +321,5 @@ def create_backend(options: BackendOptions) -> Cell:
     """
     config = load_cell_config(cell_config_path(options))
     if options.extra.get("dry_run"):
-        from bt_cable.robots.hardware.dry_run import create_dry_run_cell
-
         return create_dry_run_cell(config, options)
     return connect_cell(config, port_state=options.port_state)

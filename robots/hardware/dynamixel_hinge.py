@@ -134,6 +134,7 @@ def describe_hardware_error(bits: int) -> str:
 
 def _sdk() -> Any:
     try:
+        # here: optional extra [hardware]: only a real servo needs it
         import dynamixel_sdk
     except ImportError as exc:  # pragma: no cover - installed with the hardware extra
         raise DynamixelError("the chopstick hinge needs dynamixel-sdk: pip install "

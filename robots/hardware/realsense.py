@@ -38,6 +38,7 @@ def import_realsense() -> Any:
         CameraError: It is not installed (the message names the extra to install).
     """
     try:
+        # here: optional extra [realsense]: only a real camera needs it
         import pyrealsense2
     except ImportError as exc:
         raise CameraError(f"the RealSense camera needs pyrealsense2, which is not "

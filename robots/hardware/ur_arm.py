@@ -199,6 +199,7 @@ ReceiveFactory = Callable[[UrArmConfig], Any]
 
 def default_receive_factory(config: UrArmConfig) -> Any:
     """The real `RTDEReceiveInterface` with the arm's recipe."""
+    # here: optional extra [hardware]: only a real controller needs ur_rtde
     import rtde_receive
 
     return rtde_receive.RTDEReceiveInterface(config.host, config.frequency_hz,
@@ -207,6 +208,7 @@ def default_receive_factory(config: UrArmConfig) -> Any:
 
 def default_control_factory(config: UrArmConfig) -> Any:
     """The real `RTDEControlInterface` (uploads ur_rtde's control script)."""
+    # here: optional extra [hardware]: only a real controller needs ur_rtde
     import rtde_control
 
     cls = rtde_control.RTDEControlInterface
@@ -220,6 +222,7 @@ DashboardFactory = Callable[[UrArmConfig], Any]
 
 def default_dashboard_factory(config: UrArmConfig) -> Any:
     """The real `DashboardClient` (port 29999), connected."""
+    # here: optional extra [hardware]: only a real controller needs ur_rtde
     import dashboard_client
 
     client = dashboard_client.DashboardClient(config.host)

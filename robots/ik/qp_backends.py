@@ -48,6 +48,7 @@ class DaqpBackend(QpBackend):
     name = "daqp"
 
     def __init__(self, n: int, *, primal_tol: float = 1e-9) -> None:
+        # here: each QP solver is loaded only when selected (some are optional)
         import daqp
 
         self._solve = daqp.solve
@@ -75,6 +76,7 @@ class OsqpBackend(QpBackend):
     name = "osqp"
 
     def __init__(self, n: int, *, eps: float = 1e-12, max_iter: int = 10000) -> None:
+        # here: each QP solver is loaded only when selected (some are optional)
         import osqp
         import scipy.sparse as sp
 
@@ -111,6 +113,7 @@ class QpsolversBackend(QpBackend):
     """Any solver known to qpsolvers, called fresh each solve (slow for osqp: no reuse)."""
 
     def __init__(self, n: int, solver: str) -> None:
+        # here: each QP solver is loaded only when selected (some are optional)
         import qpsolvers
         import scipy.sparse as sp
 
@@ -144,6 +147,7 @@ NATIVE_SOLVERS: tuple[str, ...] = ("daqp", "osqp")
 
 def available_solvers() -> tuple[str, ...]:
     """Every solver name `make_backend` accepts on this machine."""
+    # here: qpsolvers probes every installed solver: only when asked
     import qpsolvers
 
     return NATIVE_SOLVERS + tuple(f"qpsolvers:{s}" for s in qpsolvers.available_solvers)
@@ -161,6 +165,7 @@ def make_backend(solver: str, n: int) -> QpBackend:
     Raises:
         ConfigurationError: If the solver is unknown or not installed.
     """
+    # here: qpsolvers probes every installed solver: only when asked
     import qpsolvers
 
     if solver == "daqp":
