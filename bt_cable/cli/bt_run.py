@@ -28,7 +28,7 @@ from bt_cable.cli.common import (
     print_diagnostics,
     run_guarded,
 )
-from bt_cable.errors import BackendError, BtCableError, ConfigurationError
+from bt_cable.errors import BackendError, BtCableError, ConfigurationError, InputFileError
 from bt_cable.language.builder import build_tree
 from bt_cable.language.catalogue import format_catalogue
 from bt_cable.language.loader import check_tree, load_tree, parse_set_option
@@ -48,7 +48,6 @@ from bt_cable.recording.render_text import GLYPHS, colour_enabled, render_text
 from bt_cable.recording.run_folder import SNAPSHOT_MODES, RunFolder
 from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
-from bt_cable.robots.hardware.config import CellConfigError, load_cell_config
 from bt_cable.robots.interface import Cell
 from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord, stop_requested, stop_signals
 from bt_cable.task import ENV_CLASSES, PORT_STATES
@@ -220,9 +219,9 @@ def _check_cell_options(args: argparse.Namespace) -> int | None:
     if args.cell is not None and not args.dry_run and args.backend != "hardware":
         raise UsageError("--cell is for --backend hardware (or --dry-run)")
     if args.cell is not None:
-        try:
-            load_cell_config(args.cell)
-        except CellConfigError as exc:
+        try:  # the hardware backend reads the file: the CLI imports no backend itself
+            check_backend_options("hardware", BackendOptions(extra={"cell_config": str(args.cell)}))
+        except InputFileError as exc:
             print_diagnostics(PROG, exc.diagnostics)
             return EXIT_USAGE
     if args.dry_run:

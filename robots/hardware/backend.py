@@ -295,16 +295,17 @@ def cell_config_path(options: BackendOptions) -> str:
 
 
 def check_options(options: BackendOptions) -> None:
-    """Validate `options` without connecting to anything: a cell configuration is
-    given, no unknown option is and a requested port state is one of the task's (the file
-    itself is checked by `load_cell_config`; the sim's scene options are ignored here).
+    """Validate `options` without connecting to anything: a requested port state is one
+    of the task's, no unknown option is given, and the cell configuration file is given
+    and valid (the sim's scene options are ignored here).
 
     Raises:
-        BackendError: As `cell_config_path`.
         TaskError: A port state outside `bt_cable.task.PORT_STATES`.
+        BackendError: As `cell_config_path`.
+        CellConfigError: The configuration file is unreadable or has errors (each located).
     """
     check_port_state(options.port_state)
-    cell_config_path(options)
+    load_cell_config(cell_config_path(options))
 
 
 def create_backend(options: BackendOptions) -> Cell:
