@@ -43,15 +43,38 @@ class MotionState(Enum):
     FAULT = "fault"  # the arm cannot move: see Arm.fault()
 
 
+class FaultKind(Enum):
+    """What kind of fault stopped an arm, tool or sensor: what code decides on.
+
+    The reason text beside it is for people; no code reads it.
+    """
+
+    PROTECTIVE_STOP = "protective stop"  # the controller's (UR) or the wrist force limit (sim)
+    EMERGENCY_STOP = "emergency stop"  # a person must release it at the pendant
+    IK_INFEASIBLE = "IK infeasible"  # the QP failed, or a joint-space target is unreachable
+    SAFETY_ENVELOPE = "safety envelope"  # a command outside the configured limits, refused
+    LOST_LINK = "lost link"  # a controller, gripper or servo stopped answering
+    STALE_DATA = "stale data"  # the controller's timestamp stopped advancing
+    COMMAND_TIMEOUT = "command timeout"  # a controller call blocked past its limit
+    WATCHDOG = "watchdog"  # the control script stopped (its RTDE watchdog fired)
+    COMMAND_REFUSED = "command refused"  # the controller refused a setpoint
+    SERVO_THREAD = "servo thread error"  # an exception in the arm's own servo loop
+    DEVICE_ERROR = "device error"  # a gripper fault code, a servo hardware error
+    CABLE_SNAG = "cable snag"  # cables caught on the tool (sim)
+    PHYSICS_DIVERGED = "physics diverged"  # the simulation blew up (sim)
+
+
 @dataclass(frozen=True)
 class Fault:
     """Why an arm, tool or sensor cannot continue.
 
     Attributes:
+        kind: What kind of fault it is (decisions are made on this).
         reason: Short human-readable cause ("protective stop", "IK infeasible", ...).
         evidence: Measured values that support the reason.
     """
 
+    kind: FaultKind
     reason: str
     evidence: dict[str, float] = field(default_factory=dict)
 

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from bt_cable.errors import BackendError
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
-from bt_cable.robots.interface import Arm, Fault, MotionState
+from bt_cable.robots.interface import Arm, Fault, FaultKind, MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.trajectory import JointPath, ToolPath
 from bt_cable.robots.ur5e.mjcf import servo_ctrl
@@ -140,7 +140,7 @@ class SimArm(Arm):
         q_start = self.joint_positions()
         q_goal = self._solve_ik(q_start, target_world)
         if q_goal is None:
-            self._fault = Fault("IK: joint-space target unreachable",
+            self._fault = Fault(FaultKind.IK_INFEASIBLE, "IK: joint-space target unreachable",
                                 {"x": float(target_world.translation[0]),
                                  "y": float(target_world.translation[1]),
                                  "z": float(target_world.translation[2]),
@@ -250,7 +250,8 @@ class SimArm(Arm):
             return
         force = float(np.linalg.norm(self.wrench_tool()[:3]))
         if force > PROTECTIVE_STOP_FORCE:
-            self._fault = Fault("protective stop: wrist force limit exceeded",
+            self._fault = Fault(FaultKind.PROTECTIVE_STOP,
+                                "protective stop: wrist force limit exceeded",
                                 {"force": force, "limit": PROTECTIVE_STOP_FORCE,
                                  "time": float(self._data.time)})
             self.stop()
@@ -267,7 +268,7 @@ class SimArm(Arm):
         self._cable_peak = max(self._cable_peak, load)
         if now - self._cable_since >= hold:
             self._fault = Fault(
-                "cables caught on the tool: aborted",
+                FaultKind.CABLE_SNAG, "cables caught on the tool: aborted",
                 {"cable_force": load, "peak_cable_force": self._cable_peak, "limit": limit,
                  "held": now - self._cable_since, "time": now})
             self.stop()
@@ -310,7 +311,8 @@ class SimArm(Arm):
         try:
             dq = self._ik.step(q, target_pose_world=ref, twist_frame=twist)
         except IKInfeasibleError as exc:
-            self._fault = Fault(f"IK infeasible: {exc}", {"time": float(self._data.time)})
+            self._fault = Fault(FaultKind.IK_INFEASIBLE, f"IK infeasible: {exc}",
+                                {"time": float(self._data.time)})
             self.stop()
             return
         # The servo reference integrates the IK steps (computed on the measured pose), so

@@ -20,6 +20,7 @@ from bt_cable.robots.interface import (
     ClearanceMeasurement,
     ClearanceProbe,
     Fault,
+    FaultKind,
     PortInfo,
 )
 from bt_cable.robots.pose import Pose
@@ -239,7 +240,7 @@ class SimCell(Cell, ClearanceProbe):
         warned = self._instability_warnings() > self._warnings_at_start
         if warned or not (np.all(np.isfinite(d.qpos)) and np.isfinite(speed)) or \
                 speed > DIVERGENCE_SPEED:
-            self._fault = Fault("physics diverged",
+            self._fault = Fault(FaultKind.PHYSICS_DIVERGED, "physics diverged",
                                 {"time": float(d.time), "max_speed": speed,
                                  "mujoco_warnings": float(self._instability_warnings())})
             self.safe_stop()

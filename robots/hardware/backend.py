@@ -30,7 +30,7 @@ from bt_cable.robots.hardware.realsense import RealSenseCamera
 from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig, UrRtdeArm
-from bt_cable.robots.interface import Arm, Cell, Clock, Fault, PortInfo
+from bt_cable.robots.interface import Arm, Cell, Clock, Fault, FaultKind, PortInfo
 from bt_cable.task import check_port_state
 
 log = logging.getLogger(__name__)
@@ -43,10 +43,10 @@ OWN_CABLE_COUNTED = ("counted as occlusion: the colour segmentation cannot tell 
 #: Keys of `BackendOptions.extra` the hardware backend accepts.
 EXTRA_KEYS = ("cell_config", "dry_run")
 
-#: Beginnings of an arm's fault reason that end the run (the link to the controller is
-#: gone, or the controller stopped for safety): the UR driver's wording.
-CELL_FAULTS = ("lost link", "stale data", "command timeout", "emergency stop",
-               "control script not running", "servo thread error")
+#: Kinds of arm fault that end the run (the link to the controller is gone, or the
+#: controller stopped for safety); the others are the running leaf's to report.
+CELL_FAULTS = frozenset({FaultKind.LOST_LINK, FaultKind.STALE_DATA, FaultKind.COMMAND_TIMEOUT,
+                         FaultKind.EMERGENCY_STOP, FaultKind.WATCHDOG, FaultKind.SERVO_THREAD})
 
 
 class WallClock(Clock):
@@ -169,8 +169,9 @@ class HardwareCell(Cell):
             return self._fault
         for arm in (self.chopstick_arm, self.gripper_arm):
             fault = arm.fault()
-            if fault is not None and fault.reason.startswith(CELL_FAULTS):
-                self._fault = Fault(f"{arm.name} arm: {fault.reason}", dict(fault.evidence))
+            if fault is not None and fault.kind in CELL_FAULTS:
+                self._fault = Fault(fault.kind, f"{arm.name} arm: {fault.reason}",
+                                    dict(fault.evidence))
                 return self._fault
         for fault in (self.gripper.link_fault(), self.chopstick.link_fault()):
             if fault is not None:

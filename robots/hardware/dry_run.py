@@ -27,6 +27,7 @@ from bt_cable.robots.interface import (
     ClearanceMeasurement,
     ClearanceProbe,
     Fault,
+    FaultKind,
     Gripper,
     PortInfo,
 )
@@ -85,7 +86,8 @@ class GuardedChopstick(ChopstickTool):
         if problem:
             self._log.items.append(Violation(self._cell.clock.now(), "chopstick", "opening",
                                              f"chopstick: safety: {problem}"))
-            self._fault = self._fault or Fault(f"chopstick: safety: {problem}",
+            self._fault = self._fault or Fault(FaultKind.SAFETY_ENVELOPE,
+                                               f"chopstick: safety: {problem}",
                                                {"angle": angle, "speed": speed})
             return
         self._tool.set_opening(angle, speed=speed)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bt_cable.errors import BackendError
-from bt_cable.robots.interface import ChopstickTool, Fault
+from bt_cable.robots.interface import ChopstickTool, Fault, FaultKind
 
 #: X-series control table (Protocol 2.0) addresses used here.
 ADDR_MODEL_NUMBER = 0
@@ -282,7 +282,7 @@ class DynamixelHinge(ChopstickTool):
         try:
             action()
         except DynamixelError as exc:
-            self._comm_fault = Fault(f"chopstick servo: {exc}")
+            self._comm_fault = Fault(FaultKind.LOST_LINK, f"chopstick servo: {exc}")
 
     # -- ChopstickTool --------------------------------------------------------------
 
@@ -346,6 +346,7 @@ class DynamixelHinge(ChopstickTool):
         if self._comm_fault is not None:
             return self._comm_fault
         if bits:
-            return Fault(f"chopstick servo hardware error: {describe_hardware_error(bits)} "
+            return Fault(FaultKind.DEVICE_ERROR,
+                         f"chopstick servo hardware error: {describe_hardware_error(bits)} "
                          f"(torque off until reboot)", {"hardware_error": float(bits)})
         return None

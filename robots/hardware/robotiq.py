@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from bt_cable.errors import BackendError
-from bt_cable.robots.interface import Fault, Gripper
+from bt_cable.robots.interface import Fault, FaultKind, Gripper
 
 #: The URCap's gripper socket port.
 DEFAULT_PORT = 63352
@@ -275,7 +275,7 @@ class RobotiqGripper(Gripper):
         try:
             action()
         except RobotiqError as exc:
-            self._fault = Fault(f"gripper link: {exc}")
+            self._fault = Fault(FaultKind.LOST_LINK, f"gripper link: {exc}")
 
     def _move(self, position: int, force: float) -> None:
         cfg = self.config
@@ -321,11 +321,12 @@ class RobotiqGripper(Gripper):
         try:
             code = self.get("FLT")
         except RobotiqError as exc:
-            self._fault = Fault(f"gripper link: {exc}")
+            self._fault = Fault(FaultKind.LOST_LINK, f"gripper link: {exc}")
             return self._fault
         if code:
             # A gripper fault clears when the cause is gone and the gripper is reactivated;
             # it is reported each time it is read, not latched.
-            return Fault(f"gripper fault {code:#04x}: {FAULT_CODES.get(code, 'unknown fault')}",
+            return Fault(FaultKind.DEVICE_ERROR,
+                         f"gripper fault {code:#04x}: {FAULT_CODES.get(code, 'unknown fault')}",
                          {"flt": float(code)})
         return None

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from bt_cable.errors import BtCableError, ConfigurationError
-from bt_cable.robots.interface import Arm, Fault, MotionState
+from bt_cable.robots.interface import Arm, Fault, FaultKind, MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.ur5e import dh
 
@@ -145,7 +145,7 @@ class SafetyViolation(BtCableError):  # noqa: N818 - the name the contract uses
             else:
                 evidence[key] = float(number)
         evidence.update(self.detail)
-        return Fault(self.message, evidence)
+        return Fault(FaultKind.SAFETY_ENVELOPE, self.message, evidence)
 
 
 def _fmt(value: float | tuple[float, ...]) -> str:

@@ -47,7 +47,7 @@ import numpy.typing as npt
 from bt_cable.errors import BackendError, ConfigurationError, RecoveryError
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
-from bt_cable.robots.interface import Arm, Clock, Fault, MotionState
+from bt_cable.robots.interface import Arm, Clock, Fault, FaultKind, MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.trajectory import JointPath, ToolPath
 from bt_cable.robots.ur5e import dh
@@ -67,8 +67,14 @@ _PROGRAM_RUNNING_BIT = 1 << 1
 
 
 
-#: Faults after which the controller cannot be commanded (reason prefixes).
-_UNREACHABLE_FAULTS = ("lost link", "stale data", "command timeout")
+#: Faults after which the controller cannot be commanded.
+_UNREACHABLE_FAULTS = frozenset({FaultKind.LOST_LINK, FaultKind.STALE_DATA,
+                                 FaultKind.COMMAND_TIMEOUT})
+
+#: How long past `protective_unlock_delay` a refused unlock is asked again before
+#: `recover()` gives up [s]: the controller counts its own 5 s from the stop's occurrence,
+#: which the RTDE timestamp the arm keeps may trail by a few data packages.
+_UNLOCK_RETRY_S = 1.0
 
 #: Streamed setpoints keep their TCP speed below this fraction of the envelope's limit.
 SPEED_MARGIN = 0.95
@@ -513,7 +519,8 @@ class UrRtdeArm(Arm):
             with self._lock:
                 if self._fault is None:
                     p = target_world.translation
-                    self._fault = Fault("IK: joint-space target unreachable",
+                    self._fault = Fault(FaultKind.IK_INFEASIBLE,
+                                        "IK: joint-space target unreachable",
                                         {"x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
                                          "time": self.clock.now()})
                 self._mode = _Mode.STOPPING
@@ -608,7 +615,8 @@ class UrRtdeArm(Arm):
         what, t0 = call
         elapsed = time.monotonic() - t0
         if elapsed > self.config.command_timeout:
-            self._latch(f"command timeout: {what} has not returned after {elapsed:.2f} s "
+            self._latch(FaultKind.COMMAND_TIMEOUT,
+                        f"command timeout: {what} has not returned after {elapsed:.2f} s "
                         f"(controller not answering)",
                         {"elapsed": elapsed, "limit": self.config.command_timeout})
 
@@ -646,11 +654,11 @@ class UrRtdeArm(Arm):
         if fault is None:
             return True
         where = f"{self.name} ({self.config.host})"
-        if fault.reason.startswith("emergency stop"):
+        if fault.kind is FaultKind.EMERGENCY_STOP:
             raise RecoveryError(f"{where}: emergency stop: release the e-stop, power the arm "
                                 f"on and release the brakes at the pendant, then restart the "
                                 f"run")
-        if fault.reason.startswith(_UNREACHABLE_FAULTS):
+        if fault.kind in _UNREACHABLE_FAULTS:
             raise RecoveryError(f"{where}: {fault.reason}: the controller connection is "
                                 f"gone; check the cable and the controller, then restart the "
                                 f"run")
@@ -669,8 +677,8 @@ class UrRtdeArm(Arm):
                 try:
                     self._dashboard.unlockProtectiveStop()
                 except RuntimeError as exc:  # ur_rtde raises with the controller's answer
-                    if "until 5s" in str(exc):
-                        return False  # not yet after all: ask again later
+                    if stopped_for < self.config.protective_unlock_delay + _UNLOCK_RETRY_S:
+                        return False  # the controller's 5 s may not have passed: ask again
                     raise RecoveryError(f"{where}: the controller refused to unlock the "
                                         f"protective stop: {exc}") from exc
                 log.info("%s: protective stop unlocked", self.name)
@@ -721,11 +729,11 @@ class UrRtdeArm(Arm):
         with self._fk_lock:
             return self._ik_offline.fk(self._q_cmd)
 
-    def _latch(self, reason: str, evidence: dict[str, float]) -> None:
+    def _latch(self, kind: FaultKind, reason: str, evidence: dict[str, float]) -> None:
         with self._lock:
             if self._fault is None:
                 evidence = {**evidence, "time": self.clock.now()}
-                self._fault = Fault(reason, evidence)
+                self._fault = Fault(kind, reason, evidence)
                 self._fault_controller_time = self._last_ts
                 log.warning("%s: fault: %s %s", self.name, reason, evidence)
             self._mode = _Mode.STOPPING
@@ -738,13 +746,15 @@ class UrRtdeArm(Arm):
             with self._control_lock:
                 result = fn(*args)
         except Exception as exc:  # ur_rtde raises RuntimeError when the link is gone
-            self._latch(f"lost link: {what} failed: {exc}", {"elapsed": time.monotonic() - t0})
+            self._latch(FaultKind.LOST_LINK, f"lost link: {what} failed: {exc}",
+                        {"elapsed": time.monotonic() - t0})
             return None
         finally:
             self._in_flight = None
         elapsed = time.monotonic() - t0
         if elapsed > self.config.command_timeout:
-            self._latch(f"command timeout: {what} took {elapsed:.2f} s (controller not "
+            self._latch(FaultKind.COMMAND_TIMEOUT,
+                        f"command timeout: {what} took {elapsed:.2f} s (controller not "
                         f"answering)", {"elapsed": elapsed,
                                         "limit": self.config.command_timeout})
             return None
@@ -758,7 +768,8 @@ class UrRtdeArm(Arm):
             try:
                 self._cycle()
             except Exception as exc:  # never let the servo thread die silently
-                self._latch(f"servo thread error: {type(exc).__name__}: {exc}", {})
+                self._latch(FaultKind.SERVO_THREAD,
+                            f"servo thread error: {type(exc).__name__}: {exc}", {})
             elapsed = time.monotonic() - t0
             self.max_cycle_time = max(self.max_cycle_time, elapsed)
             t_next += period
@@ -772,7 +783,7 @@ class UrRtdeArm(Arm):
         """Read the controller; latch a fault when it says the arm cannot move."""
         rc = self._receive
         if self._faulted_handled and self._fault is not None and \
-                self._fault.reason.startswith(_UNREACHABLE_FAULTS):
+                self._fault.kind in _UNREACHABLE_FAULTS:
             return False  # nothing fresh will come
         try:
             connected = bool(rc.isConnected())
@@ -783,7 +794,7 @@ class UrRtdeArm(Arm):
             status = int(rc.getRobotStatus())
             safety_mode = int(rc.getSafetyMode())
         except Exception as exc:
-            self._latch(f"lost link: reading the controller failed: {exc}", {})
+            self._latch(FaultKind.LOST_LINK, f"lost link: reading the controller failed: {exc}", {})
             return False
         now = time.monotonic()
         if ts != self._last_ts:
@@ -792,22 +803,25 @@ class UrRtdeArm(Arm):
         if q.shape == (6,) and np.all(np.isfinite(q)):
             self._snapshot = self._measure(ts, q)
         if not connected:
-            self._latch("lost link: RTDE receive interface disconnected",
+            self._latch(FaultKind.LOST_LINK, "lost link: RTDE receive interface disconnected",
                         {"controller_time": ts})
             return False
         if now - self._last_ts_change > self.config.stale_timeout:
-            self._latch("stale data: controller timestamp not advancing",
+            self._latch(FaultKind.STALE_DATA, "stale data: controller timestamp not advancing",
                         {"controller_time": ts, "stale_for": now - self._last_ts_change,
                          "limit": self.config.stale_timeout})
             return False
         if emergency:
-            self._latch("emergency stop", {"safety_mode": float(safety_mode)})
+            self._latch(FaultKind.EMERGENCY_STOP, "emergency stop",
+                        {"safety_mode": float(safety_mode)})
             return False
         if protective:
-            self._latch("protective stop", {"safety_mode": float(safety_mode)})
+            self._latch(FaultKind.PROTECTIVE_STOP, "protective stop",
+                        {"safety_mode": float(safety_mode)})
             return False
         if not status & _PROGRAM_RUNNING_BIT:
-            self._latch("control script not running (RTDE watchdog fired or program stopped)",
+            self._latch(FaultKind.WATCHDOG,
+                        "control script not running (RTDE watchdog fired or program stopped)",
                         {"robot_status_bits": float(status), "controller_time": ts})
             return False
         try:
@@ -815,7 +829,7 @@ class UrRtdeArm(Arm):
         except SafetyViolation as v:
             self.violations.append(v)
             fault = v.to_fault()
-            self._latch(fault.reason, fault.evidence)
+            self._latch(fault.kind, fault.reason, fault.evidence)
             return False
         return True
 
@@ -846,7 +860,7 @@ class UrRtdeArm(Arm):
         except SafetyViolation as v:
             self.violations.append(v)
             fault = v.to_fault()
-            self._latch(fault.reason, fault.evidence)
+            self._latch(fault.kind, fault.reason, fault.evidence)
             self._faulted_handled = True
             self._stop_controller()
             return
@@ -863,7 +877,8 @@ class UrRtdeArm(Arm):
                 if not self._read_state():
                     break
                 time.sleep(self._dt)
-            self._latch("servoJ rejected by the controller (control script not ready)", {})
+            self._latch(FaultKind.COMMAND_REFUSED,
+                        "servoJ rejected by the controller (control script not ready)", {})
             return
         self.commands_sent += 1
         self._call("kickWatchdog", self._control.kickWatchdog)
@@ -880,7 +895,7 @@ class UrRtdeArm(Arm):
         streamed servoJ holds its last target until then.
         """
         fault = self._fault
-        if fault is not None and fault.reason.startswith(_UNREACHABLE_FAULTS):
+        if fault is not None and fault.kind in _UNREACHABLE_FAULTS:
             return
         ctl = self._control
         with self._control_lock:  # both stops before recover() may upload anything
@@ -947,7 +962,7 @@ class UrRtdeArm(Arm):
         try:
             dq = self._ik.step(q_cmd, target_pose_world=target, twist_frame=feedforward)
         except IKInfeasibleError as exc:
-            self._latch(f"IK infeasible: {exc}", {})
+            self._latch(FaultKind.IK_INFEASIBLE, f"IK infeasible: {exc}", {})
             self._faulted_handled = True
             self._stop_controller()
             return None

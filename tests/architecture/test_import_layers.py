@@ -10,12 +10,14 @@ Layers, top to bottom; a module imports only from its own layer and the layers b
     base      errors, limits, params (units), yaml_source, task (vocabulary), robots.pose
 
 Besides: a backend is imported by nothing outside itself (everyone reaches it by name
-through `bt_cable.backends`), no module imports in a circle, and an import written inside
-a function says why in a comment (a heavy or optional dependency).
+through `bt_cable.backends`), no module imports in a circle, an import written inside
+a function says why in a comment (a heavy or optional dependency), and no code decides
+on a fault's reason text (it has a `FaultKind`).
 """
 
 from __future__ import annotations
 
+import ast
 import textwrap
 from pathlib import Path
 
@@ -155,3 +157,24 @@ def test_the_checks_find_circles_upward_and_unexplained_imports(tmp_path: Path) 
         "pkg.low -> pkg.high (low imports high)", "pkg.low -> pkg.high.core (low imports high)"]
     lazy = [u.split(": ", 1)[1] for u in unexplained_lazy_imports(graph)]
     assert lazy == ["pkg.high.core"]  # `import pkg.low` says nothing; json/csv have a reason
+
+
+def fault_text_matches(graph: ImportGraph) -> list[str]:
+    """Each place that decides on a fault's reason text instead of its kind."""
+    out = []
+    for module, path in graph.files.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            operands: list[ast.expr] = []
+            if isinstance(node, ast.Compare):
+                operands = [node.left, *node.comparators]
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+                    and node.func.attr in ("startswith", "endswith", "find", "index"):
+                operands = [node.func.value]
+            if any(isinstance(o, ast.Attribute) and o.attr == "reason"
+                   and "fault" in ast.unparse(o.value).lower() for o in operands):
+                out.append(f"{path}:{node.lineno}: {module}: {ast.unparse(node)}")
+    return out
+
+
+def test_nothing_decides_on_a_fault_reason_text(graph: ImportGraph) -> None:
+    assert fault_text_matches(graph) == []

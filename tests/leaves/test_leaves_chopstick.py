@@ -10,7 +10,7 @@ from fake_cell import FakeCell, run_leaf
 
 from bt_cable.leaf import Status
 from bt_cable.leaves import Comb, Insert, MoveToPort, Rotate, Withdraw
-from bt_cable.robots.interface import Fault, MotionState
+from bt_cable.robots.interface import Fault, FaultKind, MotionState
 
 
 def port_coords(cell: FakeCell) -> np.ndarray:
@@ -122,7 +122,8 @@ def test_insert_arm_fault_is_reported_with_its_evidence(cell: FakeCell, make) ->
     for _ in range(50):
         leaf.tick_once()
         cell.advance(0.01)
-    cell.chopstick_arm.inject_fault(Fault("protective stop", {"joint": 3.0}))
+    cell.chopstick_arm.inject_fault(Fault(FaultKind.PROTECTIVE_STOP, "protective stop",
+                                          {"joint": 3.0}))
     leaf.tick_once()
     assert leaf.status == Status.FAILURE
     assert leaf.outcome.reason.startswith("Insert stopped by chopstick_arm fault at 1.0 cm of")
@@ -131,7 +132,7 @@ def test_insert_arm_fault_is_reported_with_its_evidence(cell: FakeCell, make) ->
 
 
 def test_insert_cannot_start_on_a_faulted_arm(cell: FakeCell, make) -> None:
-    cell.chopstick_arm.inject_fault(Fault("lost link"))
+    cell.chopstick_arm.inject_fault(Fault(FaultKind.LOST_LINK, "lost link"))
     leaf = make(Insert)
     leaf.tick_once()
     assert leaf.status == Status.FAILURE

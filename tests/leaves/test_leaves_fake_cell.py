@@ -9,7 +9,7 @@ import pytest
 from fake_cell import FakeCell
 
 from bt_cable.errors import BackendError
-from bt_cable.robots.interface import Fault, MotionState
+from bt_cable.robots.interface import Fault, FaultKind, MotionState
 
 
 def test_pose_move_at_the_commanded_speed(cell: FakeCell) -> None:
@@ -48,7 +48,7 @@ def test_wall_face_hole_and_block(cell: FakeCell) -> None:
 
 def test_faults_and_bad_commands(cell: FakeCell) -> None:
     arm = cell.chopstick_arm
-    arm.inject_fault(Fault("protective stop"))
+    arm.inject_fault(Fault(FaultKind.PROTECTIVE_STOP, "protective stop"))
     arm.move_tool(arm.tool_pose().translated_local([0, 0, 0.1]), linear_speed=0.1,
                   angular_speed=1.0)
     cell.advance(1.0)

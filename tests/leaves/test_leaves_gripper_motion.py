@@ -8,7 +8,7 @@ from fake_cell import FakeCell, run_leaf
 
 from bt_cable.leaf import Status
 from bt_cable.leaves import MoveToPreInsert, ReleaseTransceiver, RetractGripper, ViewPort
-from bt_cable.robots.interface import Fault
+from bt_cable.robots.interface import Fault, FaultKind
 
 
 def test_move_to_pre_insert_places_the_tip_in_front_of_the_port(cell: FakeCell, make) -> None:
@@ -68,7 +68,7 @@ def test_release_stuck_fingers_time_out(cell: FakeCell, make) -> None:
 
 
 def test_release_gripper_fault(cell: FakeCell, make) -> None:
-    cell.gripper.inject_fault(Fault("no comms"))
+    cell.gripper.inject_fault(Fault(FaultKind.LOST_LINK, "no comms"))
     leaf = make(ReleaseTransceiver)
     assert run_leaf(leaf, cell) == Status.FAILURE
     assert leaf.outcome.reason == "ReleaseTransceiver cannot start: gripper fault: no comms"

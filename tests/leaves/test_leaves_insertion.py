@@ -20,7 +20,7 @@ from bt_cable.leaves import (
     MoveToPreInsert,
     Search,
 )
-from bt_cable.robots.interface import Fault, MotionState
+from bt_cable.robots.interface import Fault, FaultKind, MotionState
 
 K_WALL = 5000.0  # FakeCell wall stiffness [N/m]
 
@@ -232,7 +232,7 @@ def test_insert_transceiver_arm_fault(cell: FakeCell, make) -> None:
     cell.place_gripper_tip(0.0, 0.0, 0.001)
     leaf = make(InsertTransceiver)
     leaf.tick_once()
-    cell.gripper_arm.inject_fault(Fault("protective stop"))
+    cell.gripper_arm.inject_fault(Fault(FaultKind.PROTECTIVE_STOP, "protective stop"))
     leaf.tick_once()
     assert leaf.status == Status.FAILURE
     assert leaf.outcome.reason == "InsertTransceiver stopped by gripper_arm fault: " \

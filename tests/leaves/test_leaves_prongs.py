@@ -9,7 +9,7 @@ from fake_cell import FakeCell, run_leaf
 
 from bt_cable.leaf import Status
 from bt_cable.leaves import Close, Open
-from bt_cable.robots.interface import Fault
+from bt_cable.robots.interface import Fault, FaultKind
 
 
 def test_open_reaches_the_angle_at_the_servo_speed(cell: FakeCell, make) -> None:
@@ -48,7 +48,7 @@ def test_open_servo_fault(cell: FakeCell, make) -> None:
     leaf = make(Open)
     leaf.tick_once()
     cell.advance(0.1)
-    cell.chopstick.inject_fault(Fault("servo overload", {"current": 1.8}))
+    cell.chopstick.inject_fault(Fault(FaultKind.DEVICE_ERROR, "servo overload", {"current": 1.8}))
     leaf.tick_once()
     assert leaf.status == Status.FAILURE
     assert leaf.outcome.reason == "Open stopped by chopstick fault at 6.0 deg of 40.0 deg: " \

@@ -9,9 +9,9 @@ from bt_cable.errors import RecoveryError
 from bt_cable.leaf import Status
 from bt_cable.leaves import RecoverArm
 from bt_cable.operator import ScriptedOperator
-from bt_cable.robots.interface import Fault
+from bt_cable.robots.interface import Fault, FaultKind
 
-STOP = Fault("protective stop", {"safety_mode": 3.0, "time": 1.0})
+STOP = Fault(FaultKind.PROTECTIVE_STOP, "protective stop", {"safety_mode": 3.0, "time": 1.0})
 
 
 def recover_leaf(cell: FakeCell, operator: object = None, **params: object) -> RecoverArm:
@@ -73,7 +73,7 @@ def test_abort_or_silence_leaves_the_arm_stopped(cell: FakeCell) -> None:
 
 def test_what_software_cannot_clear_fails_with_what_to_do(cell: FakeCell) -> None:
     arm = cell.chopstick_arm
-    arm.inject_fault(Fault("emergency stop", {}))
+    arm.inject_fault(Fault(FaultKind.EMERGENCY_STOP, "emergency stop", {}))
     arm.recover_steps = [RecoveryError("chopstick: release the e-stop at the pendant")]
     leaf = recover_leaf(cell, ask=False)
     tick_until_done(leaf, cell)

@@ -15,7 +15,7 @@ from bt_cable.language.loader import load_tree
 from bt_cable.leaf import Leaf
 from bt_cable.leaves import chopstick
 from bt_cable.operator import ScriptedOperator
-from bt_cable.robots.interface import Fault
+from bt_cable.robots.interface import Fault, FaultKind
 
 TREES = importlib.resources.files("bt_cable.trees")
 POLICIES = {
@@ -112,7 +112,7 @@ def test_full_task_recovers_the_chopstick_arm_once_the_operator_agrees(
         monkeypatch: pytest.MonkeyPatch) -> None:
     cell = FakeCell()
     original = chopstick.Comb.plan
-    stop = Fault("protective stop", {"safety_mode": 3.0})
+    stop = Fault(FaultKind.PROTECTIVE_STOP, "protective stop", {"safety_mode": 3.0})
 
     def stopped_in_the_first_comb(self: chopstick.Comb, start: Any) -> Any:
         if not cell.chopstick_arm.recover_steps and "recover" not in \

@@ -16,6 +16,7 @@ from bt_cable.robots.interface import (
     ChopstickTool,
     Clock,
     Fault,
+    FaultKind,
     PortInfo,
 )
 from bt_cable.robots.pose import Pose
@@ -95,7 +96,7 @@ class NoopCell(Cell):
 
     def health(self) -> Fault | None:
         if self.fault_at is not None and self.clock.t >= self.fault_at - 1e-9:
-            return Fault("protective stop (test)", {"fz": -42.0})
+            return Fault(FaultKind.PROTECTIVE_STOP, "protective stop (test)", {"fz": -42.0})
         return None
 
     def safe_stop(self) -> None:

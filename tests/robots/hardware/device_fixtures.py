@@ -105,14 +105,14 @@ def fake_realsense(image: np.ndarray) -> Any:
 class FakeArm(Arm):
     """An arm double for the cell's own logic (the UR arm has its own tests).
 
-    Records the commands it gets; `fault_reason` makes `fault()` report that reason.
+    Records the commands it gets; `fault()` reports `fault_now`.
     """
 
     def __init__(self, name: str, pose: Pose | None = None) -> None:
         self.name = name
         self.pose = pose or Pose.from_translation([0.4, 0.0, 0.3])
         self.calls: list[str] = []
-        self.fault_reason: str | None = None
+        self.fault_now: Fault | None = None
         self.closed = False
         self.stop_raises = False
 
@@ -142,7 +142,7 @@ class FakeArm(Arm):
             raise OSError("controller gone")
 
     def fault(self) -> Fault | None:
-        return Fault(self.fault_reason) if self.fault_reason else None
+        return self.fault_now
 
     def close(self) -> None:
         self.closed = True

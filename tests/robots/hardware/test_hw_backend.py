@@ -27,7 +27,7 @@ from bt_cable.robots.hardware.dynamixel_hinge import ADDR_TORQUE_ENABLE
 from bt_cable.robots.hardware.robotiq_server import RobotiqServer
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig
-from bt_cable.robots.interface import Clock
+from bt_cable.robots.interface import Clock, Fault, FaultKind
 from bt_cable.robots.pose import Pose
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
@@ -176,7 +176,7 @@ def test_lost_links_end_the_run(tmp_path: Path,
     server, _ = devices
     cell, arms = _cell(tmp_path, devices)
     try:
-        arms.made["chopstick"].fault_reason = "protective stop"
+        arms.made["chopstick"].fault_now = Fault(FaultKind.PROTECTIVE_STOP, "protective stop")
         assert cell.health() is None  # an arm's own fault is for the leaf to handle
         server.drop_connections()
         cell.gripper.width()
@@ -187,9 +187,11 @@ def test_lost_links_end_the_run(tmp_path: Path,
         cell.close()
     cell2, arms2 = _cell(tmp_path, devices)
     try:
-        arms2.made["gripper"].fault_reason = "emergency stop"
+        arms2.made["gripper"].fault_now = Fault(FaultKind.EMERGENCY_STOP, "emergency stop",
+                                                {"safety_mode": 7.0})
         fault = cell2.health()
-        assert fault is not None and fault.reason == "gripper arm: emergency stop"
+        assert fault == Fault(FaultKind.EMERGENCY_STOP, "gripper arm: emergency stop",
+                              {"safety_mode": 7.0})
     finally:
         cell2.close()
 

@@ -26,7 +26,7 @@ from bt_cable.robots.hardware import ur_arm
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import ArmConnectionError, UrRtdeArm
 from bt_cable.robots.ik.diff_ik import DiffIK
-from bt_cable.robots.interface import MotionState
+from bt_cable.robots.interface import FaultKind, MotionState
 from bt_cable.robots.pose import Pose, rotation_about
 from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
 
@@ -34,6 +34,7 @@ DT = 0.002
 
 
 def make_arm(clock: ManualClock | None = None, dashboard: list[FakeDashboard] | None = None,
+             dashboard_refusals: int = 0,
              **overrides: object) -> tuple[UrRtdeArm, FakeControl, FakeReceive, ManualClock]:
     control = FakeControl()
     receive = FakeReceive(control=control)
@@ -41,7 +42,7 @@ def make_arm(clock: ManualClock | None = None, dashboard: list[FakeDashboard] | 
     clock = clock or ManualClock()
 
     def connect_dashboard(config: object) -> FakeDashboard:
-        client = FakeDashboard(receive)
+        client = FakeDashboard(receive, refusals=dashboard_refusals)
         if dashboard is not None:
             dashboard.append(client)
         return client
@@ -156,14 +157,16 @@ def test_rejected_commands_send_nothing_and_fault_with_the_data() -> None:
     assert arm.violations[-1].check == "tcp_speed"
 
 
-@pytest.mark.parametrize(("inject", "reason"), [
-    (lambda r: setattr(r, "protective", True), "protective stop"),
-    (lambda r: setattr(r, "emergency", True), "emergency stop"),
-    (lambda r: setattr(r, "connected", False), "lost link"),
-    (lambda r: setattr(r, "program_running", False), "control script not running"),
-    (lambda r: setattr(r, "force_base", np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0])), "force"),
+@pytest.mark.parametrize(("inject", "kind", "reason"), [
+    (lambda r: setattr(r, "protective", True), FaultKind.PROTECTIVE_STOP, "protective stop"),
+    (lambda r: setattr(r, "emergency", True), FaultKind.EMERGENCY_STOP, "emergency stop"),
+    (lambda r: setattr(r, "connected", False), FaultKind.LOST_LINK, "lost link"),
+    (lambda r: setattr(r, "program_running", False), FaultKind.WATCHDOG,
+     "control script not running"),
+    (lambda r: setattr(r, "force_base", np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0])),
+     FaultKind.SAFETY_ENVELOPE, "force"),
 ])
-def test_controller_faults_stop_the_stream(inject: object, reason: str) -> None:
+def test_controller_faults_stop_the_stream(inject: object, kind: FaultKind, reason: str) -> None:
     arm, control, receive, clock = make_arm()
     arm.servo_twist(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]))
     run(arm, clock, 0.05)
@@ -171,10 +174,10 @@ def test_controller_faults_stop_the_stream(inject: object, reason: str) -> None:
     inject(receive)  # type: ignore[operator]
     run(arm, clock, 0.05)
     fault = arm.fault()
-    assert fault is not None and reason in fault.reason
+    assert fault is not None and fault.kind is kind and reason in fault.reason
     assert arm.motion_state() is MotionState.FAULT
     assert len(control.servo_q) <= n + 1  # at most the setpoint of the cycle in flight
-    if reason == "lost link":  # nothing to command: the controller's watchdog stops it
+    if kind is FaultKind.LOST_LINK:  # nothing to command: the controller's watchdog stops it
         assert "servoStop" not in control.calls
     else:
         assert control.calls[:2] == ["servoStop", "stopJ"]
@@ -190,7 +193,7 @@ def test_stale_data_is_detected_from_the_timestamp() -> None:
         arm.servo_cycle()
         time.sleep(0.002)
     fault = arm.fault()
-    assert fault is not None and fault.reason.startswith("stale data")
+    assert fault is not None and fault.kind is FaultKind.STALE_DATA
     assert fault.evidence["stale_for"] > 0.05
 
 
@@ -199,12 +202,14 @@ def test_rejected_and_slow_servo_commands() -> None:
     control.accept = False
     run(arm, clock, 0.01)
     fault = arm.fault()
-    assert fault is not None and "servoJ rejected" in fault.reason
+    assert fault is not None and fault.kind is FaultKind.COMMAND_REFUSED
+    assert "servoJ rejected" in fault.reason
     arm2, control2, _, clock2 = make_arm(command_timeout=0.02)
     control2.servo_delay = 0.05
     run(arm2, clock2, 0.004)
     fault = arm2.fault()
-    assert fault is not None and fault.reason.startswith("command timeout: servoJ took")
+    assert fault is not None and fault.kind is FaultKind.COMMAND_TIMEOUT
+    assert fault.reason.startswith("command timeout: servoJ took")
     assert fault.evidence["limit"] == 0.02
 
 
@@ -268,6 +273,34 @@ def test_recover_unlocks_a_protective_stop_after_the_delay_and_restarts_the_scri
     assert len(control.servo_q) > n  # streaming again
     arm.close()
     assert clients[0].answers[-1] == "disconnect"
+
+
+def test_a_refused_unlock_is_asked_again_then_reported() -> None:
+    """Refused as too early: asked again while the controller's own 5 s rule may explain
+    it (its clock can run behind the RTDE timestamps), reported once it cannot."""
+    clients: list[FakeDashboard] = []
+    arm, _, receive, clock = make_arm(dashboard=clients, dashboard_refusals=3,
+                                      protective_unlock_delay=0.2)
+    receive.protective = True
+    run(arm, clock, 0.01)
+    assert arm.fault() is not None and arm.fault().kind is FaultKind.PROTECTIVE_STOP
+    for _ in range(200):
+        if arm.recover():
+            break
+        run(arm, clock, 0.01)
+    assert arm.fault() is None and clients[0].refused == 3
+    assert clients[0].answers[0] == "Protective stop releasing"
+    arm2, _, receive2, clock2 = make_arm(dashboard_refusals=10**6, protective_unlock_delay=0.2)
+    receive2.protective = True
+    run(arm2, clock2, 0.01)
+    calls = 0
+    with pytest.raises(RecoveryError, match="refused to unlock the protective stop"):
+        while calls < 1000:
+            calls += 1
+            arm2.recover()
+            run(arm2, clock2, 0.01)
+    assert calls > 1  # asked again before giving up
+    assert arm2.fault() is not None and arm2.fault().kind is FaultKind.PROTECTIVE_STOP
 
 
 def test_recover_restarts_a_stopped_script_and_clears_software_faults() -> None:

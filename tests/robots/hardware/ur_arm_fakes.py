@@ -148,9 +148,13 @@ class FakeDashboard:
 
     receive: FakeReceive
     answers: list[str] = field(default_factory=list)
+    refusals: int = 0  # refuse this many unlocks as too early, whatever the time
+    refused: int = 0
 
     def unlockProtectiveStop(self) -> None:
-        if not self.receive.protective:  # ur_rtde raises with the controller's answer
+        early = self.receive.protective and self.refused < self.refusals
+        self.refused += early
+        if early or not self.receive.protective:  # ur_rtde raises with the answer
             raise RuntimeError("Unlock protective stop failure: Cannot unlock protective "
                                "stop until 5s after occurrence")
         self.receive.protective = False
