@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from enum import Enum
-
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from bt_cable.errors import BackendError
+from bt_cable.robots.arm_motion import ArmMode, ArmMotion, joint_move_duration, within
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Fault, FaultKind, MotionState
 from bt_cable.robots.pose import Pose
@@ -31,13 +30,6 @@ PROTECTIVE_STOP_FORCE = 150.0
 #: Largest joint-space distance [rad] the servo reference may lead the measured joints
 #: by (bounds the force an obstructed arm builds up; the whole lead vector is scaled).
 MAX_SERVO_LEAD = 0.01
-
-
-class _Mode(Enum):
-    HOLD = "hold"
-    PATH = "path"
-    JOINT = "joint"
-    TWIST = "twist"
 
 
 #: Joint speed used by joint-space moves [rad/s] (below the UR5e's limits).
@@ -94,15 +86,9 @@ class SimArm(Arm):
                           gain=IK_GAIN)
         # Offline solver for joint-space goals: large steps, no servo in the loop.
         self._ik_offline = DiffIK(pin_model, frame="tcp", solver=solver, dt=0.01, gain=1.0)
-        self._mode = _Mode.HOLD
-        self._path: ToolPath | None = None
-        self._joint_path: JointPath | None = None
-        self._twist_tool = np.zeros(6)
-        self._twist_ref: Pose | None = None
+        self._motion = ArmMotion()
         self._q_hold = data.qpos[self._qadr].copy()
         self._q_cmd = self._q_hold.copy()
-        self._fault: Fault | None = None
-        self._reached = False
         data.ctrl[self._act] = servo_ctrl(self._q_hold)
 
     @staticmethod
@@ -127,10 +113,8 @@ class SimArm(Arm):
             raise BackendError(f"{self.name}: speeds must be > 0, got {linear_speed}, "
                              f"{angular_speed}")
         start = self._reference_now()
-        self._path = ToolPath.plan(start, target_world, float(self._data.time), linear_speed,
-                                   angular_speed)
-        self._mode = _Mode.PATH
-        self._reached = False
+        self._motion.follow_path(ToolPath.plan(start, target_world, float(self._data.time),
+                                               linear_speed, angular_speed))
 
     def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
                               angular_speed: float) -> None:
@@ -140,21 +124,20 @@ class SimArm(Arm):
         q_start = self.joint_positions()
         q_goal = self._solve_ik(q_start, target_world)
         if q_goal is None:
-            self._fault = Fault(FaultKind.IK_INFEASIBLE, "IK: joint-space target unreachable",
-                                {"x": float(target_world.translation[0]),
-                                 "y": float(target_world.translation[1]),
-                                 "z": float(target_world.translation[2]),
-                                 "time": float(self._data.time)})
+            self._motion.latch(Fault(FaultKind.IK_INFEASIBLE, "IK: joint-space target unreachable",
+                                     {"x": float(target_world.translation[0]),
+                                      "y": float(target_world.translation[1]),
+                                      "z": float(target_world.translation[2]),
+                                      "time": float(self._data.time)}))
             self.stop()
             return
         distance, angle = self.tool_pose().error_to(target_world)
         # A cubic time law peaks at 1.5x the mean joint speed, within the UR5e's limits.
-        duration = max(distance / linear_speed, angle / angular_speed,
-                       float(np.max(np.abs(q_goal - q_start))) / JOINT_MOVE_SPEED)
-        self._joint_path = JointPath(q_start, q_goal, target_world, float(self._data.time),
-                                      duration)
-        self._mode = _Mode.JOINT
-        self._reached = False
+        duration = joint_move_duration(distance, angle, q_start, q_goal,
+                                       linear_speed=linear_speed, angular_speed=angular_speed,
+                                       joint_speed=JOINT_MOVE_SPEED)
+        self._motion.follow_joint_path(JointPath(q_start, q_goal, target_world,
+                                                 float(self._data.time), duration))
 
     def _solve_ik(self, q0: Array, target: Pose) -> Array | None:
         """An IK solution of `target` near `q0` (iterated differential IK), or None."""
@@ -164,20 +147,10 @@ class SimArm(Arm):
         tw = np.asarray(twist_tool, dtype=float)
         if tw.shape != (6,) or not np.all(np.isfinite(tw)):
             raise BackendError(f"{self.name}: twist must be 6 finite numbers, got {tw}")
-        if self._mode is not _Mode.TWIST:
-            self._twist_ref = self._reference_now()
-        self._twist_tool = tw.copy()
-        self._mode = _Mode.TWIST
-        self._reached = False
+        self._motion.follow_twist(tw, self._reference_now)
 
     def motion_state(self) -> MotionState:
-        if self._fault is not None:
-            return MotionState.FAULT
-        if self._mode in (_Mode.PATH, _Mode.JOINT):
-            return MotionState.REACHED if self._reached else MotionState.MOVING
-        if self._mode is _Mode.TWIST:
-            return MotionState.MOVING
-        return MotionState.IDLE
+        return self._motion.state()
 
     def wrench_tool(self) -> Array:
         """External wrench on the tool (everything below the flange), at the TCP, in tool axes.
@@ -228,32 +201,31 @@ class SimArm(Arm):
     def stop(self) -> None:
         self._q_hold = self.joint_positions()
         self._q_cmd = self._q_hold.copy()
-        self._mode = _Mode.HOLD
-        self._path = None
+        self._motion.hold()
         self._data.ctrl[self._act] = servo_ctrl(self._q_hold)
 
     def fault(self) -> Fault | None:
-        return self._fault
+        return self._motion.fault
 
     def recover(self) -> bool:
         """Clear the fault and hold the measured joints (every sim fault is recoverable:
         the physics goes on, and a load that persists stops the arm again)."""
-        if self._fault is not None:
-            self._fault = None
+        if self._motion.fault is not None:
+            self._motion.clear_fault()
             self._cable_since = None
             self.stop()
         return True
 
     def check_protective_stop(self) -> None:
         """Stop with a fault when the wrist force exceeds the protective-stop limit."""
-        if self._fault is not None:
+        if self._motion.fault is not None:
             return
         force = float(np.linalg.norm(self.wrench_tool()[:3]))
         if force > PROTECTIVE_STOP_FORCE:
-            self._fault = Fault(FaultKind.PROTECTIVE_STOP,
-                                "protective stop: wrist force limit exceeded",
-                                {"force": force, "limit": PROTECTIVE_STOP_FORCE,
-                                 "time": float(self._data.time)})
+            self._motion.latch(Fault(FaultKind.PROTECTIVE_STOP,
+                                     "protective stop: wrist force limit exceeded",
+                                     {"force": force, "limit": PROTECTIVE_STOP_FORCE,
+                                      "time": float(self._data.time)}))
             self.stop()
             return
         limit, hold = self._cable_abort
@@ -267,52 +239,41 @@ class SimArm(Arm):
             self._cable_since, self._cable_peak = now, load
         self._cable_peak = max(self._cable_peak, load)
         if now - self._cable_since >= hold:
-            self._fault = Fault(
+            self._motion.latch(Fault(
                 FaultKind.CABLE_SNAG, "cables caught on the tool: aborted",
                 {"cable_force": load, "peak_cable_force": self._cable_peak, "limit": limit,
-                 "held": now - self._cable_since, "time": now})
+                 "held": now - self._cable_since, "time": now}))
             self.stop()
 
     # -- control ------------------------------------------------------------------------
     def _reference_now(self) -> Pose:
         """Where the current command wants the tool now (measured pose when holding)."""
-        if self._mode is _Mode.PATH and self._path is not None:
-            return self._path.reference(float(self._data.time))[0]
-        if self._mode is _Mode.JOINT and self._joint_path is not None:
-            q_ref, _ = self._joint_path.reference(float(self._data.time))
-            return self._ik.fk(q_ref)
-        if self._mode is _Mode.TWIST and self._twist_ref is not None:
-            return self._twist_ref
-        return self.tool_pose()
+        return self._motion.reference(float(self._data.time), self.tool_pose, self._ik.fk)
 
     def control(self, dt: float) -> None:
         """Compute the servo controls for the next physics step of `dt` [s]."""
-        if self._mode is _Mode.HOLD or self._fault is not None:
+        motion = self._motion
+        if motion.mode is ArmMode.HOLD or motion.fault is not None:
             return
         t_next = float(self._data.time) + dt
-        if self._mode is _Mode.JOINT:
+        if motion.mode is ArmMode.JOINT:
             self._control_joint(t_next, dt)
             return
-        if self._mode is _Mode.PATH:
-            assert self._path is not None
-            ref, twist = self._path.reference(t_next)
-            if t_next >= self._path.t0 + self._path.duration:
-                dp, dr = self.tool_pose().error_to(self._path.target)
-                self._reached = dp <= REACH_TOLERANCE[0] and dr <= REACH_TOLERANCE[1]
+        if motion.mode is ArmMode.PATH:
+            path = motion.path
+            assert path is not None
+            ref, twist = path.reference(t_next)
+            if t_next >= path.t0 + path.duration:
+                motion.reached = within(self.tool_pose(), path.target, REACH_TOLERANCE)
         else:
-            assert self._twist_ref is not None
-            tw = self._twist_tool
-            ref = self._twist_ref.translated_local(tw[:3] * dt)
-            if np.any(tw[3:]):
-                ref = ref.rotated_local(tw[3:], float(np.linalg.norm(tw[3:])) * dt)
-            self._twist_ref = ref
-            twist = tw
+            ref = motion.advance_twist(dt)
+            twist = motion.twist_tool
         q = self.joint_positions()
         try:
             dq = self._ik.step(q, target_pose_world=ref, twist_frame=twist)
         except IKInfeasibleError as exc:
-            self._fault = Fault(FaultKind.IK_INFEASIBLE, f"IK infeasible: {exc}",
-                                {"time": float(self._data.time)})
+            motion.latch(Fault(FaultKind.IK_INFEASIBLE, f"IK infeasible: {exc}",
+                               {"time": float(self._data.time)}))
             self.stop()
             return
         # The servo reference integrates the IK steps (computed on the measured pose), so
@@ -328,13 +289,13 @@ class SimArm(Arm):
 
 
     def _control_joint(self, t_next: float, dt: float) -> None:
-        assert self._joint_path is not None
-        path = self._joint_path
+        path = self._motion.joint_path
+        assert path is not None
         if t_next >= path.t0 + path.duration:
             # Arrived in joint space: close the loop on the measured tool pose from here
             # (a path of zero length), which removes the servo's residual error.
-            self._path = ToolPath.plan(path.target, path.target, t_next, 1.0, 1.0)
-            self._mode = _Mode.PATH
+            self._motion.path = ToolPath.plan(path.target, path.target, t_next, 1.0, 1.0)
+            self._motion.mode = ArmMode.PATH
             self.control(dt)
             return
         q_ref, qd_ref = path.reference(t_next)

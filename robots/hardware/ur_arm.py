@@ -38,13 +38,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from bt_cable.errors import BackendError, ConfigurationError, RecoveryError
+from bt_cable.robots.arm_motion import ArmMode, ArmMotion, joint_move_duration, within
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Clock, Fault, FaultKind, MotionState
@@ -236,14 +236,6 @@ def default_dashboard_factory(config: UrArmConfig) -> Any:
     return client
 
 
-class _Mode(Enum):
-    HOLD = "hold"
-    PATH = "path"
-    JOINT = "joint"
-    TWIST = "twist"
-    STOPPING = "stopping"
-
-
 @dataclass(frozen=True)
 class _Snapshot:
     """What the servo thread last measured."""
@@ -312,14 +304,9 @@ class UrRtdeArm(Arm):
         self._servo_envelope = SafetyEnvelope(limits, self._ik, arm=config.name)
         self._R_base_world = np.asarray(config.base_pose_world.rotation).T
         self._lock = threading.Lock()
-        self._mode = _Mode.HOLD
-        self._path: ToolPath | None = None
-        self._joint_path: JointPath | None = None
-        self._twist_tool = np.zeros(6)
-        self._twist_ref: Pose | None = None
+        # Mode, path, twist, reached and the latched fault: the state both arms share.
+        self._motion = ArmMotion()
         self._target: Pose | None = None
-        self._reached = False
-        self._fault: Fault | None = None
         self._faulted_handled = False
         self._stop_requested = False
         self._running = False
@@ -420,13 +407,13 @@ class UrRtdeArm(Arm):
         self._closed = True
         if self._thread is not None:
             with self._lock:
-                if self._fault is None:
+                if self._motion.fault is None:
                     self._stop_requested = True
-                    self._mode = _Mode.STOPPING
+                    self._motion.mode = ArmMode.STOPPING
             deadline = time.monotonic() + 2.0
             while time.monotonic() < deadline:
                 with self._lock:
-                    if self._mode is _Mode.HOLD or self._fault is not None:
+                    if self._motion.mode is ArmMode.HOLD or self._motion.fault is not None:
                         break
                 time.sleep(0.01)
             self._running = False
@@ -441,7 +428,7 @@ class UrRtdeArm(Arm):
                 self._closed = False
                 return
             self._thread = None
-        healthy = self._fault is None
+        healthy = self._motion.fault is None
         if healthy and self._control is not None:
             try:
                 self._control.servoStop()
@@ -471,9 +458,8 @@ class UrRtdeArm(Arm):
         """A command outside the envelope: nothing is sent, the arm stops with the fault."""
         self.violations.append(violation)
         with self._lock:
-            if self._fault is None:
-                self._fault = violation.to_fault()
-            self._mode = _Mode.STOPPING
+            self._motion.latch(violation.to_fault())
+            self._motion.mode = ArmMode.STOPPING
 
     def _check_speeds(self, linear_speed: float, angular_speed: float) -> bool:
         try:
@@ -486,7 +472,7 @@ class UrRtdeArm(Arm):
     def _accept_move(self, target_world: Pose, linear_speed: float,
                      angular_speed: float) -> bool:
         """Whether a move may start: no fault, speeds and target inside the envelope."""
-        if self._fault is not None or not self._check_speeds(linear_speed, angular_speed):
+        if self._motion.fault is not None or not self._check_speeds(linear_speed, angular_speed):
             return False
         try:
             self.envelope.check_tool_target(target_world)
@@ -501,11 +487,9 @@ class UrRtdeArm(Arm):
             return
         with self._lock:
             start = self._reference_now_locked()
-            self._path = ToolPath.plan(start, target_world, self.clock.now(), linear_speed,
-                                       angular_speed)
+            self._motion.follow_path(ToolPath.plan(start, target_world, self.clock.now(),
+                                                   linear_speed, angular_speed))
             self._target = target_world
-            self._mode = _Mode.PATH
-            self._reached = False
             self._stop_requested = False
 
     def move_tool_joint_space(self, target_world: Pose, *, linear_speed: float,
@@ -517,13 +501,12 @@ class UrRtdeArm(Arm):
         q_goal = self._solve_ik(q_start, target_world)
         if q_goal is None:
             with self._lock:
-                if self._fault is None:
-                    p = target_world.translation
-                    self._fault = Fault(FaultKind.IK_INFEASIBLE,
-                                        "IK: joint-space target unreachable",
-                                        {"x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
-                                         "time": self.clock.now()})
-                self._mode = _Mode.STOPPING
+                p = target_world.translation
+                self._motion.latch(Fault(FaultKind.IK_INFEASIBLE,
+                                         "IK: joint-space target unreachable",
+                                         {"x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
+                                          "time": self.clock.now()}))
+                self._motion.mode = ArmMode.STOPPING
             return
         try:
             self.envelope.check_joint_path(q_start, q_goal)
@@ -536,16 +519,15 @@ class UrRtdeArm(Arm):
         # joints and the TCP (sampled along the joint path) stay below the limits.
         vmax = SPEED_MARGIN * lim.max_joint_speed / 1.5
         tcp_rate, ang_rate = self._tcp_path_rates(q_start, q_goal)
-        duration = max(distance / linear_speed, angle / angular_speed,
-                       float(np.max(np.abs(q_goal - q_start))) / vmax,
-                       1.5 * tcp_rate / (SPEED_MARGIN * lim.max_tcp_speed),
-                       1.5 * ang_rate / (SPEED_MARGIN * lim.max_tcp_angular_speed))
+        duration = joint_move_duration(
+            distance, angle, q_start, q_goal, linear_speed=linear_speed,
+            angular_speed=angular_speed, joint_speed=vmax,
+            other=(1.5 * tcp_rate / (SPEED_MARGIN * lim.max_tcp_speed),
+                   1.5 * ang_rate / (SPEED_MARGIN * lim.max_tcp_angular_speed)))
         with self._lock:
-            self._joint_path = JointPath(q_start, q_goal, target_world, self.clock.now(),
-                                          duration)
+            self._motion.follow_joint_path(JointPath(q_start, q_goal, target_world,
+                                                     self.clock.now(), duration))
             self._target = target_world
-            self._mode = _Mode.JOINT
-            self._reached = False
             self._stop_requested = False
 
     def _tcp_path_rates(self, q_start: Array, q_goal: Array, samples: int = 64
@@ -563,7 +545,7 @@ class UrRtdeArm(Arm):
             return self._ik_offline.solve(q0, target)
 
     def servo_twist(self, twist_tool: Array) -> None:
-        if self._fault is not None:
+        if self._motion.fault is not None:
             return
         tw = np.asarray(twist_tool, dtype=float)
         try:
@@ -572,36 +554,26 @@ class UrRtdeArm(Arm):
             self._reject(v)
             return
         with self._lock:
-            if self._mode is not _Mode.TWIST:
-                self._twist_ref = self._reference_now_locked()
-            self._twist_tool = tw.reshape(6).copy()
-            self._mode = _Mode.TWIST
-            self._reached = False
+            self._motion.follow_twist(tw, self._reference_now_locked)
             self._stop_requested = False
 
     def motion_state(self) -> MotionState:
         self._check_in_flight()
         with self._lock:
-            if self._fault is not None:
-                return MotionState.FAULT
-            if self._mode in (_Mode.PATH, _Mode.JOINT):
-                return MotionState.REACHED if self._reached else MotionState.MOVING
-            if self._mode is _Mode.TWIST:
-                return MotionState.MOVING
-            return MotionState.IDLE
+            return self._motion.state()
 
     def wrench_tool(self) -> Array:
         return self._snapshot.wrench_tool.copy()
 
     def stop(self) -> None:
         with self._lock:
-            if self._mode is not _Mode.HOLD:
-                self._mode = _Mode.STOPPING
+            if self._motion.mode is not ArmMode.HOLD:
+                self._motion.mode = ArmMode.STOPPING
             self._stop_requested = True
 
     def fault(self) -> Fault | None:
         self._check_in_flight()
-        return self._fault
+        return self._motion.fault
 
     def _check_in_flight(self) -> None:
         """Latch a command timeout for a controller call still blocked past the limit.
@@ -610,7 +582,7 @@ class UrRtdeArm(Arm):
         is reported after `command_timeout`, not when ur_rtde gives up on the call.
         """
         call = self._in_flight
-        if call is None or self._fault is not None:
+        if call is None or self._motion.fault is not None:
             return
         what, t0 = call
         elapsed = time.monotonic() - t0
@@ -627,11 +599,9 @@ class UrRtdeArm(Arm):
         protective stop not yet unlocked, a dead link) latches again.
         """
         with self._lock:
-            self._fault = None
+            self._motion.clear_fault()
             self._faulted_handled = False
-            self._mode = _Mode.HOLD
-            self._path = None
-            self._joint_path = None
+            self._motion.hold()
             self._q_cmd = self._snapshot.q.copy()
             self._q_prev_cmd = self._q_cmd.copy()
             self._last_ts_change = time.monotonic()
@@ -650,7 +620,7 @@ class UrRtdeArm(Arm):
                 on at the pendant), a lost link, stale data or a command timeout (the
                 connection is gone: restart the run), or a step the controller refused.
         """
-        fault = self._fault
+        fault = self._motion.fault
         if fault is None:
             return True
         where = f"{self.name} ({self.config.host})"
@@ -722,21 +692,21 @@ class UrRtdeArm(Arm):
     # -- servo thread -------------------------------------------------------------------
     def _reference_now_locked(self) -> Pose:
         """Where the current command wants the tool now (the setpoint when holding)."""
-        if self._mode is _Mode.PATH and self._path is not None:
-            return self._path.reference(self.clock.now())[0]
-        if self._mode is _Mode.TWIST and self._twist_ref is not None:
-            return self._twist_ref
+        return self._motion.reference(self.clock.now(), self._setpoint_pose)
+
+    def _setpoint_pose(self) -> Pose:
+        """T_world_tool of the current joint setpoint."""
         with self._fk_lock:
             return self._ik_offline.fk(self._q_cmd)
 
     def _latch(self, kind: FaultKind, reason: str, evidence: dict[str, float]) -> None:
         with self._lock:
-            if self._fault is None:
+            if self._motion.fault is None:
                 evidence = {**evidence, "time": self.clock.now()}
-                self._fault = Fault(kind, reason, evidence)
+                self._motion.latch(Fault(kind, reason, evidence))
                 self._fault_controller_time = self._last_ts
                 log.warning("%s: fault: %s %s", self.name, reason, evidence)
-            self._mode = _Mode.STOPPING
+            self._motion.mode = ArmMode.STOPPING
 
     def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         """Call the controller; an exception or a slow answer is a fault (returns None)."""
@@ -782,8 +752,8 @@ class UrRtdeArm(Arm):
     def _read_state(self) -> bool:
         """Read the controller; latch a fault when it says the arm cannot move."""
         rc = self._receive
-        if self._faulted_handled and self._fault is not None and \
-                self._fault.kind in _UNREACHABLE_FAULTS:
+        if self._faulted_handled and self._motion.fault is not None and \
+                self._motion.fault.kind in _UNREACHABLE_FAULTS:
             return False  # nothing fresh will come
         try:
             connected = bool(rc.isConnected())
@@ -835,21 +805,21 @@ class UrRtdeArm(Arm):
 
     def _cycle(self) -> None:
         self._read_state()  # keeps measuring after a fault (tool_pose, wrench stay live)
-        if self._fault is not None:
+        if self._motion.fault is not None:
             if not self._faulted_handled:
                 self._faulted_handled = True
                 self._stop_controller()
             return
         with self._lock:
-            mode = self._mode
+            mode = self._motion.mode
             q_cmd = self._q_cmd
         now = self.clock.now()
         q_next: Array | None
-        if mode is _Mode.HOLD:
+        if mode is ArmMode.HOLD:
             q_next = q_cmd
-        elif mode is _Mode.STOPPING:
+        elif mode is ArmMode.STOPPING:
             q_next = self._decelerate(q_cmd)
-        elif mode is _Mode.JOINT:
+        elif mode is ArmMode.JOINT:
             q_next = self._joint_setpoint(now)
         else:
             q_next = self._cartesian_setpoint(mode, q_cmd, now)
@@ -873,7 +843,7 @@ class UrRtdeArm(Arm):
             # arrives with the next data packages, after the refusal. Send nothing more
             # and give the state a few cycles to say why before blaming the script.
             deadline = time.monotonic() + _REFUSAL_GRACE
-            while self._fault is None and time.monotonic() < deadline:
+            while self._motion.fault is None and time.monotonic() < deadline:
                 if not self._read_state():
                     break
                 time.sleep(self._dt)
@@ -894,7 +864,7 @@ class UrRtdeArm(Arm):
         servo thread for seconds); the controller's RTDE watchdog stops the arm instead, and a
         streamed servoJ holds its last target until then.
         """
-        fault = self._fault
+        fault = self._motion.fault
         if fault is not None and fault.kind in _UNREACHABLE_FAULTS:
             return
         ctl = self._control
@@ -918,45 +888,36 @@ class UrRtdeArm(Arm):
         speed = float(np.max(np.abs(v)))
         if speed <= dv:
             with self._lock:
-                self._mode = _Mode.HOLD
-                self._path = None
-                self._joint_path = None
+                self._motion.hold()
             return q_cmd
         v = v * (speed - dv) / speed
         return np.asarray(q_cmd + v * self._dt)
 
     def _joint_setpoint(self, now: float) -> Array | None:
         with self._lock:
-            path = self._joint_path
+            path = self._motion.joint_path
         if path is None:
             return None
         q_ref, _ = path.reference(now)
-        if now >= path.t0 + path.duration:
-            dp, dr = self._snapshot.tool_pose.error_to(path.target)
-            tol = self.config.reach_tolerance
-            if dp <= tol[0] and dr <= tol[1]:
-                with self._lock:
-                    self._reached = True
+        if now >= path.t0 + path.duration and \
+                within(self._snapshot.tool_pose, path.target, self.config.reach_tolerance):
+            with self._lock:
+                self._motion.reached = True
         return q_ref
 
-    def _cartesian_setpoint(self, mode: _Mode, q_cmd: Array, now: float) -> Array | None:
+    def _cartesian_setpoint(self, mode: ArmMode, q_cmd: Array, now: float) -> Array | None:
         with self._lock:
-            path, tw, ref = self._path, self._twist_tool.copy(), self._twist_ref
-        if mode is _Mode.PATH and path is not None:
+            path, ref = self._motion.path, self._motion.twist_ref
+        if mode is ArmMode.PATH and path is not None:
             target, feedforward = path.reference(now + self._dt)
-            if now >= path.t0 + path.duration:
-                dp, dr = self._snapshot.tool_pose.error_to(path.target)
-                tol = self.config.reach_tolerance
-                if dp <= tol[0] and dr <= tol[1]:
-                    with self._lock:
-                        self._reached = True
-        elif mode is _Mode.TWIST and ref is not None:
-            target = ref.translated_local(tw[:3] * self._dt)
-            if np.any(tw[3:]):
-                target = target.rotated_local(tw[3:], float(np.linalg.norm(tw[3:])) * self._dt)
-            feedforward = tw
+            if now >= path.t0 + path.duration and \
+                    within(self._snapshot.tool_pose, path.target, self.config.reach_tolerance):
+                with self._lock:
+                    self._motion.reached = True
+        elif mode is ArmMode.TWIST and ref is not None:
             with self._lock:
-                self._twist_ref = target
+                target = self._motion.advance_twist(self._dt)
+                feedforward = self._motion.twist_tool.copy()
         else:
             return None
         try:
