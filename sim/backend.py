@@ -33,6 +33,15 @@ from bt_cable.sim.scene.switch import XCVR_HEIGHT
 #: so the bound sits well above that (MuJoCo itself flags 1e10).
 DIVERGENCE_SPEED = 1.0e5
 
+#: A cable edge longer than this multiple of its rest length means the physics has
+#: failed, even where no speed is extreme: an optical cable's strength member keeps its
+#: elongation below 1 % at its rated pulling load, and MuJoCo keeps edge lengths with a
+#: soft constraint that gives a few percent under the tools' forces (up to 6 % measured
+#: on development scenes). A rod stretched by a quarter is no longer a cable: it had
+#: stretched 40-50 % under a prong before it exploded to thousands of times its length
+#: (docs/fidelity.md, "Cable length").
+MAX_CABLE_STRAIN = 1.25
+
 _INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                          mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -183,6 +192,9 @@ class SimCell(Cell, ClearanceProbe):
             _clear_cables_for(model, spec.gripper.base_body)
         self._fault: Fault | None = None
         self._warnings_at_start = self._instability_warnings()
+        self._free_edges = np.flatnonzero(model.flexedge_rigid == 0)
+        self._edge_length0 = np.asarray(model.flexedge_length0)[self._free_edges]
+        self.max_cable_strain = 1.0
         self._dt = float(model.opt.timestep)
         self.physics_steps = 0
         self.control_log: ControlLog | None = None
@@ -224,12 +236,22 @@ class SimCell(Cell, ClearanceProbe):
         # MuJoCo resets the state itself when it meets a non-finite value, and counts a
         # warning: either is a divergence.
         warned = self._instability_warnings() > self._warnings_at_start
+        strain = self._cable_strain()
+        self.max_cable_strain = max(self.max_cable_strain, strain)
         if warned or not (np.all(np.isfinite(d.qpos)) and np.isfinite(speed)) or \
-                speed > DIVERGENCE_SPEED:
+                speed > DIVERGENCE_SPEED or not strain <= MAX_CABLE_STRAIN:
             self._fault = Fault("physics diverged",
                                 {"time": float(d.time), "max_speed": speed,
+                                 "cable_strain": strain,
                                  "mujoco_warnings": float(self._instability_warnings())})
             self.safe_stop()
+
+    def _cable_strain(self) -> float:
+        """Largest ratio of a cable edge's length to its rest length (1.0: none stretched)."""
+        if self._free_edges.size == 0:
+            return 1.0
+        lengths = self.data.flexedge_length[self._free_edges]
+        return float(np.max(lengths / self._edge_length0))
 
     def health(self) -> Fault | None:
         return self._fault
@@ -268,6 +290,7 @@ class SimCell(Cell, ClearanceProbe):
                       "port_state": cfg.port_state, "target_port": cfg.target_port,
                       "timestep": cfg.timestep, "solver": cfg.solver},
             "physics_steps": self.physics_steps,
+            "max_cable_strain": self.max_cable_strain,
             "settings": dataclasses.asdict(self.settings),
         }
         if report is not None:

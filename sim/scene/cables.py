@@ -613,8 +613,16 @@ def _swap_same_row_neighbours(order: list[int], ports: Sequence[Port],
                 break
 
 
-def cable_xml(route: CableRoute, physics: CablePhysics) -> str:
-    """A `<flexcomp>` rod for `route`, with both end edges pinned to the world."""
+def cable_xml(route: CableRoute, physics: CablePhysics, *, edge_timeconst: float) -> str:
+    """A `<flexcomp>` rod for `route`, with both end edges pinned to the world.
+
+    Args:
+        route: The cable's route (its vertices).
+        physics: The cable kind's material.
+        edge_timeconst: Time constant of the constraint that keeps every edge at its
+            length [s] (MuJoCo solref): a cable does not stretch, so the stiffest value
+            the step resolves stably, two physics steps, stands for "inextensible".
+    """
     n = len(route.points_world) - 1
     if n < 3:
         raise SceneConfigError(f"a cable needs at least 3 segments, got {n}")
@@ -624,7 +632,7 @@ def cable_xml(route: CableRoute, physics: CablePhysics) -> str:
         f'<flexcomp name="{route.name}" type="direct" dim="1" '
         f'point="{vec(route.points_world.reshape(-1))}" element="{elements}" '
         f'radius="{num(physics.radius)}" mass="{num(mass)}" rgba="{vec(route.rgba)}">\n'
-        f'<edge equality="true"/>\n'
+        f'<edge equality="true" solref="{num(edge_timeconst)} 1" solimp="0.99 0.999 0.001"/>\n'
         f'<elasticity young="{num(physics.young)}" damping="{num(physics.damping)}"/>\n'
         f'<contact {CABLE_CONTACT} condim="3" friction="{num(physics.friction)}" '
         f'selfcollide="none"/>\n'

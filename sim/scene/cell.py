@@ -430,7 +430,7 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
         grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base,
                                 GRIPPER_PARK_QPOS)
         camera = grip_tool.camera
-    world += [cable_xml(r, cfg.physics) for r in routes]
+    world += [cable_xml(r, cfg.physics, edge_timeconst=2.0 * cfg.timestep) for r in routes]
 
     def section(tag: str, items: list[str]) -> str:
         body = "\n".join(s for s in items if s)

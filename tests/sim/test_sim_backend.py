@@ -11,7 +11,7 @@ from bt_cable.leaf import Status
 from bt_cable.leaves import RecoverArm
 from bt_cable.robots.interface import MotionState
 from bt_cable.robots.pose import Pose
-from bt_cable.sim.backend import SimCell, create_backend
+from bt_cable.sim.backend import MAX_CABLE_STRAIN, SimCell, create_backend
 
 pytestmark = pytest.mark.sim
 
@@ -148,11 +148,32 @@ def test_diverging_physics_becomes_a_fault_not_a_crash() -> None:
     assert c.clock.now() == t
 
 
+def test_a_stretched_cable_is_a_physics_fault_with_its_strain() -> None:
+    c = _small(seed=5)
+    m = c.model
+    c.advance(0.02)
+    assert c.health() is None
+    assert c.max_cable_strain < MAX_CABLE_STRAIN
+    # Drag one free vertex in the middle of cable 0 half a metre off its neighbours.
+    vertex = int(m.flex_vertadr[0] + m.flex_vertnum[0] // 2)
+    body = int(m.flex_vertbodyid[vertex])
+    adr = int(m.jnt_qposadr[m.body_jntadr[body]])
+    c.data.qpos[adr] += 0.5
+    c.advance(0.02)
+    fault = c.health()
+    assert fault is not None and fault.reason == "physics diverged"
+    assert fault.evidence["cable_strain"] > MAX_CABLE_STRAIN
+    assert c.describe()["max_cable_strain"] > MAX_CABLE_STRAIN
+
+
 def test_a_fast_but_finite_cable_spin_is_not_a_divergence() -> None:
-    """Seen after settling default scenes: a cable twist DOF spinning at ~2700 rad/s."""
+    """Seen after settling default scenes (with the softer edge constraint of before): a
+    cable twist DOF spinning at ~2700 rad/s. At 2000 rad/s the rod stays within
+    `MAX_CABLE_STRAIN`; at 3000 rad/s the twist coupling stretches it by more than a
+    quarter, which is a fault by strain, not by speed."""
     c = _small(seed=5)
     cable_dof = c.model.nv - 1  # the last DOFs belong to the cables
-    c.data.qvel[cable_dof] = 3000.0
+    c.data.qvel[cable_dof] = 2000.0
     c.advance(0.02)
     assert c.health() is None
     assert np.all(np.isfinite(c.data.qvel))
