@@ -63,8 +63,6 @@ root:
                   - include:
                       file: p3_empty.yaml
                       params:
-                        start: 0.8 cm
-                        comb.direction: up
                         open.angle: "${open.angle}"
                   - fallback:
                       name: CheckOrReset

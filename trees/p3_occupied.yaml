@@ -9,11 +9,13 @@ params:
   standoff: 7 cm              # tips start 15.3 cm out of the face, outside the cables
   insert.depth: 9.5 cm        # tips 2.5 cm past the aim point: 6.8 cm out of the face
   insert.speed: 2 cm/s
-  start: -0.8 cm              # the Comb starts 0.8 cm above the port axis (port y is
-                              # down): above the region as the camera sees it where the
-                              # cables are (0.4 cm), below the boots of the row above (1 cm)
-  comb.length: 1.6 cm         # ...and sweeps down through the region to 0.8 cm below it,
-  comb.direction: down        # across the cables that run sideways from the same row
+  start: 0.8 cm               # the Comb starts 0.8 cm below the port axis (port y is
+                              # down): below the region as the camera sees it where the
+                              # cables are (0.4 cm)
+  comb.length: 1.6 cm         # ...and sweeps up through the region to 0.8 cm above it,
+  comb.direction: up          # across the cables that run sideways from the same row;
+                              # up, so that the cables hanging from above rest on the
+                              # tool as it lifts them (down, they follow it into view)
   comb.min_travel: 1.4 cm     # past the region's far edge: the region has been swept
   straddle.angle: 15 deg      # opens around the attached cable (about its diameter)
   reposition.length: 2 cm     # about the transceiver's protrusion
