@@ -69,6 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="print the catalogue of node types and their parameters")
     mode.add_argument("--schema", action="store_true",
                       help="print the JSON schema of tree files")
+    mode.add_argument("--export-xml", action="store_true",
+                      help="write TREE as BehaviorTree.CPP 4 XML (to --out FILE or stdout)")
+    mode.add_argument("--import-xml", action="store_true",
+                      help="convert a BehaviorTree.CPP XML file (TREE) to a bt-cable YAML tree "
+                           "(to --out FILE.yaml or stdout) and validate it")
     tree = parser.add_argument_group("tree")
     tree.add_argument("--set", action="append", default=[], metavar="K=V",
                       help="override a tree parameter, e.g. --set comb.length=4cm (repeatable)")
@@ -162,6 +167,8 @@ def _error(message: str, status: int) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    from bt_cable.language.loader import parse_set_option
+
     if args.list_nodes or args.schema:
         from bt_cable.nodes import default_registry
 
@@ -177,10 +184,16 @@ def _dispatch(args: argparse.Namespace) -> int:
         return EXIT_OK
     if not args.trees:
         raise UsageError("no tree file given (or use --list-nodes / --schema)")
+    if args.export_xml or args.import_xml:
+        from bt_cable.exchange.commands import export_command, import_command
+
+        if args.import_xml:
+            return import_command(args.trees, args.out)
+        overrides = dict(parse_set_option(text) for text in args.set)
+        return export_command(args.trees, overrides, args.out)
     check_view_options(args)
     if args.draw:
         return draw_trees(args.trees, args.set, args.out)
-    from bt_cable.language.loader import parse_set_option
 
     overrides = dict(parse_set_option(text) for text in args.set)
     bad_cell = _check_cell_options(args)  # --check validates --cell too
