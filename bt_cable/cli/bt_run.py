@@ -107,6 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--autonomy", choices=AUTONOMY_CHOICES, metavar="LEVEL",
                      help=f"autonomy level ({', '.join(AUTONOMY_CHOICES)}): leaves needing a "
                           "higher level ask the operator before acting (default: none ask)")
+    run.add_argument("--groot2", type=_tcp_port, nargs="?", const=1667, metavar="PORT",
+                     help="publish the running tree over Groot2's protocol (BT.CPP's "
+                          "Groot2Publisher) on PORT and PORT+1 (default 1667), for Groot2 or "
+                          "btview")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
     add_view_arguments(parser)
     return parser
@@ -119,6 +123,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _tcp_port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a TCP port, got {text!r}") from None
+    if not 1 <= value <= 65534:  # PORT + 1 is bound too
+        raise argparse.ArgumentTypeError(f"a port must be in 1..65534, got {text}")
     return value
 
 
@@ -332,15 +346,27 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
                            "not a robots.interface.Cell")
     operator: AuditedOperator | None = None
     view: ViewSession | None = None
+    groot2 = None
     try:
         operator = _operator(args, root, cell, out, spec.autonomy)
         progress = ProgressPrinter(sys.stdout)
         view = ViewSession(args, out, spec.name, cell)
+        if args.groot2 is not None:
+            from bt_cable.exchange.groot2 import Groot2Publisher
+
+            groot2 = Groot2Publisher(spec, args.groot2)
+            groot2.start()
+            print(f"{PROG}: Groot2 publisher on port {args.groot2} (watch with: btview "
+                  f"--port {args.groot2})", flush=True)
         trial = run_trial(root, cell, folder=out,
-                          recorder=Recorders(folder, progress, *view.recorders),
+                          # Groot2 before the progress lines: what is printed is served
+                          recorder=Recorders(folder, *([groot2] if groot2 is not None else []),
+                                             progress, *view.recorders),
                           tick_rate_hz=args.tick_rate, budget_s=args.budget, operator=operator)
         record = trial.record
     finally:
+        if groot2 is not None:
+            groot2.close()
         if view is not None:
             view.close()
         if operator is not None:
