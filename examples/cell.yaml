@@ -70,7 +70,8 @@ camera:                            # RealSense D405 on the gripper arm's wrist
   # Hand-eye calibration T_tool_camera (the optical frame: +z forward, +x right, +y
   # down) in the gripper arm's tool frame.
   tool_camera: {xyz: [0.0, -7 cm, -11.74 cm]}
-  segmentation: segmentation_sim.yaml  # fitted on labelled images; relative to this file
+  segmentation: segmentation_sim.yaml  # fitted on labelled images: beside this file, else
+                                       # the model of that name shipped with bt-cable
 
 task:
   switch_face_center: [0.72, 0.0, 0.32]  # centre of the port face (world) [m]

@@ -15,6 +15,7 @@ from bt_cable.cli.common import (
     error,
     parse_args,
     run_guarded,
+    version_text,
 )
 from bt_cable.errors import ConfigurationError
 
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "randomized sim scenes, resumably, and report clearance statistics.",
                      epilog="Exit status: 0 done, 1 interrupted or internal error, "
                      "2 bad input.")
+    parser.add_argument("--version", action="version", version=version_text(PROG))
     sub = parser.add_subparsers(dest="command", parser_class=ArgParser, required=True)
     run = sub.add_parser(
         "run", help="run a sweep (skips trials already in the store)",
@@ -194,6 +196,8 @@ def _status(args: argparse.Namespace) -> int:
     from bt_cable.eval.store import STORE_FILE, ResultStore
 
     path = args.run / STORE_FILE if args.run.is_dir() else args.run
+    if not path.is_file() and args.run.is_dir():
+        return _status_without_store(args.run)
     if not path.is_file():
         raise ConfigurationError(f"no result store at {path}")
     with ResultStore(path, readonly=True) as store:
@@ -206,6 +210,31 @@ def _status(args: argparse.Namespace) -> int:
                   f"{len({r.key.tree for r in records})} trees, "
                   f"{len({r.key.seed for r in records})} seeds"
                   + (f" of {len(spec['seeds'])}" if "seeds" in spec else ""))
+    return EXIT_OK
+
+
+def _status_without_store(folder: Path) -> int:
+    """A folder without a store: its sweep files and the trials each plans, or what it
+    holds when it is not a sweep (a published result measured by a script)."""
+    from bt_cable.eval.store import STORE_FILE
+    from bt_cable.eval.sweep_file import read_sweep_file, sweep_from_mapping
+
+    sweeps = []
+    for path in sorted(folder.glob("*.yaml")):
+        try:
+            source = read_sweep_file(path)
+        except ConfigurationError:
+            continue  # not a sweep file (a tree, a cell)
+        sweeps.append((path, sweep_from_mapping(source, base=path.parent,
+                                                default_name=path.stem, where=str(path))))
+    if not sweeps:
+        files = ", ".join(sorted(p.name for p in folder.iterdir() if not p.name.startswith(".")))
+        print(f"{folder}: no bt-eval store ({STORE_FILE}) and no sweep files; not a "
+              f"sweep result" + (f" (holds {files})" if files else " (empty)"))
+        return EXIT_OK
+    for path, sweep in sweeps:
+        print(f"{sweep.name}: no trials recorded yet ({len(sweep.keys())} planned by {path}); "
+              f"run them with: bt-eval run {path} --out {folder}")
     return EXIT_OK
 
 

@@ -25,10 +25,12 @@ from bt_cable.cli.common import (
     EXIT_USAGE,
     ArgParser,
     UsageError,
+    choose_gl_backend,
     error,
     parse_args,
     print_diagnostics,
     run_guarded,
+    version_text,
 )
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError
 from bt_cable.limits import MAX_SEED
@@ -51,6 +53,7 @@ from bt_cable.trial import TrialResult, run_trial
 from bt_cable.view.options import ViewSession, add_view_arguments, check_view_options, draw_trees
 
 PROG = "bt-run"
+SCENE_PRESETS = ("small", "default")  # sim/scene/cell.py's PRESETS (a test keeps them equal)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("trees", nargs="*", metavar="TREE", help="tree file(s) (.yaml)")
     parser.add_argument("--backend", default="sim", help="backend: sim or hardware (default sim)")
+    parser.add_argument("--version", action="version", version=version_text(PROG))
     mode = parser.add_argument_group("modes (no run)")
     mode.add_argument("--check", action="store_true",
                       help="validate the trees and exit (0 all valid, 2 otherwise)")
@@ -80,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene = parser.add_argument_group("backend")
     scene.add_argument("--seed", type=_seed, default=0,
                        help=f"random seed, 0 to {MAX_SEED} (default 0)")
-    scene.add_argument("--scene", metavar="PRESET", help="scene preset")
+    scene.add_argument("--scene", metavar="PRESET",
+                       help=f"sim scene preset: {' or '.join(SCENE_PRESETS)} (default "
+                            f"{SCENE_PRESETS[-1]})")
     scene.add_argument("--cables", type=_positive_int, metavar="N", help="number of cables")
     scene.add_argument("--segments", type=_positive_int, metavar="N",
                        help="segments per cable")
@@ -215,6 +221,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return max(_check(args.trees, overrides), bad_cell or EXIT_OK)
     if bad_cell is not None:
         return bad_cell
+    if args.backend == "sim" or args.dry_run:
+        note = choose_gl_backend()
+        if note:
+            print(f"{PROG}: {note}", file=sys.stderr, flush=True)
     statuses = []
     for tree in args.trees:
         if stop_requested() is not None:  # stopped by a signal: start no other run
@@ -387,16 +397,27 @@ def _operator(args: argparse.Namespace, root: Any, cell: Cell, out: Path,
     """The run's operator channel, audited to the run folder; applies the autonomy level
     (`--autonomy`, else the tree file's `autonomy:`)."""
     spec, note = (args.operator, "") if args.operator else default_operator_spec()
-    if note:
+    level = args.autonomy or tree_autonomy  # the command line overrides the tree file
+    asking = apply_autonomy(root, level) if level else 0
+    if note and (asking or _has_operator_leaf(root)):  # no notice where nothing asks
         print(f"{PROG}: {note}", flush=True)
     operator = AuditedOperator(make_operator(spec, clock=cell.clock), out / AUDIT_FILE,
                                clock=cell.clock)
-    level = args.autonomy or tree_autonomy  # the command line overrides the tree file
     if level:
-        asking = apply_autonomy(root, level)
         print(f"{PROG}: autonomy {level}: {asking} leaf(s) ask the operator ({spec}) "
               "before acting", flush=True)
     return operator
+
+
+OPERATOR_LEAVES = ("EscalateToOperator", "RecoverArm")  # the leaves that ask a person
+
+
+def _has_operator_leaf(root: Any) -> bool:
+    """Whether the built tree holds a leaf that asks the operator."""
+    from bt_cable.language.meta import meta_of
+
+    return any((meta := meta_of(node)) is not None and meta.node_type in OPERATOR_LEAVES
+               for node in root.iterate())
 
 
 def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:
@@ -417,9 +438,13 @@ def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: boo
     if folder.final_snapshot is not None:  # the tree as it was visited, failures in red
         stream.write(render_text(folder.final_snapshot, colour=colour_enabled(stream)))
         stream.write("\n")
+    clock = ""
+    if folder.final_snapshot is not None:  # the snapshot's clock: t of the first and last tick
+        end = folder.final_snapshot.time
+        clock = f" (t = {end - record.duration_s:.2f} .. {end:.2f} s)"
     lines = [f"outcome: {record.outcome}"
              + (f" ({record.reason})" if show_reason else "")
-             + f"  [{record.duration_s:.2f} s backend time, {record.ticks} ticks, "
+             + f"  [{record.ticks} ticks, {record.duration_s:.2f} s backend time{clock}, "
                f"{record.wall_s:.2f} s wall]"]
     if not record.ok:
         text = format_attribution(record.attribution, verbose=True)

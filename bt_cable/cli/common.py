@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, MutableMapping, Sequence
 from typing import NoReturn
 
 from bt_cable.errors import (
@@ -20,6 +20,34 @@ from bt_cable.errors import (
 from bt_cable.limits import MAX_MESSAGE_CHARS, MAX_REPORTED_ERRORS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def version_text(prog: str) -> str:
+    """`<prog> (bt-cable) <version>` for `--version`, from the installed distribution."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        number = version("bt-cable")
+    except PackageNotFoundError:  # pragma: no cover - run from a bare source tree
+        number = "unknown (not installed)"
+    return f"{prog} (bt-cable) {number}"
+
+
+def choose_gl_backend(environ: MutableMapping[str, str] | None = None,
+                      platform: str | None = None) -> str | None:
+    """Pick MuJoCo's EGL rendering when MUJOCO_GL is unset and there is no display.
+
+    Call it before mujoco is imported. Returns the note to print (once), or None when
+    nothing was chosen (MUJOCO_GL set, a display present, or not Linux).
+    """
+    env = os.environ if environ is None else environ
+    if env.get("MUJOCO_GL") or not (platform or sys.platform).startswith("linux"):
+        return None
+    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return None
+    env["MUJOCO_GL"] = "egl"
+    return ("no display (DISPLAY and WAYLAND_DISPLAY unset): rendering offscreen with EGL "
+            "(MUJOCO_GL=egl; set MUJOCO_GL to choose another)")
 
 
 class UsageError(ConfigurationError):

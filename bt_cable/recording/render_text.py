@@ -29,13 +29,14 @@ def render_text(snapshot: Snapshot, *, colour: bool = False, params: bool = True
         colour: Add ANSI colours (use `colour_enabled(stream)` to decide).
         params: Show each node's parameters.
 
-    Unvisited nodes (their status is from an earlier tick) are dimmed and marked "(earlier)"
-    when colour is off.
+    Unvisited nodes (their status is from an earlier tick) are dimmed, and marked "done
+    before the last tick" when colour is off.
     """
     lines: list[str] = []
     if snapshot.title:
         lines.append(snapshot.title)
-    lines.append(f"tick {snapshot.tick}, t = {snapshot.time:.2f} s")
+    # Ticks counted as the run's summary counts them (the snapshot's tick is 0-based).
+    lines.append(f"after {snapshot.tick + 1} ticks, t = {snapshot.time:.2f} s")
     _render(snapshot.root, "", "", lines, colour, params)
     return "\n".join(lines) + "\n"
 
@@ -67,7 +68,7 @@ def _line(node: SnapshotNode, colour: bool, params: bool) -> str:
     if "FAILURE" in node.visits[:-1]:
         notes.append(f"visits this tick: {'->'.join(node.visits)}")
     if not node.visited and node.status != "INVALID" and not colour:
-        notes.append("earlier")
+        notes.append("done before the last tick")
     text = "".join(parts) + ("  — " + "; ".join(notes) if notes else "")
     if not colour:
         return text

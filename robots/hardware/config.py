@@ -21,6 +21,7 @@ import ipaddress
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -458,6 +459,22 @@ def _hinge(r: _Reader, node: YNode) -> HingeConfig | None:
     return r.build(node.loc, "chopstick", lambda: HingeConfig(**values))
 
 
+def packaged_models() -> list[str]:
+    """The segmentation models shipped in bt_cable.perception.models (file names)."""
+    folder = resources.files("bt_cable.perception.models")
+    return sorted(p.name for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def _segmentation_file(path: Path, base_dir: Path) -> Path | None:
+    """`path` as written in the cell file: relative to the file, else a packaged model of
+    that name (so a copied example keeps working); None when neither exists."""
+    local = path if path.is_absolute() else base_dir / path
+    if local.is_file() or path.is_absolute() or len(path.parts) != 1:
+        return local if local.is_file() else None
+    packaged = resources.files("bt_cable.perception.models").joinpath(path.name)
+    return Path(str(packaged)) if packaged.is_file() else None
+
+
 def _camera(r: _Reader, node: YNode, base_dir: Path) -> CameraSetup | None:
     keys = r.mapping(node, "camera", ("tool_camera",), tuple(_CAMERA_SPEC))
     values = _fields(r, keys, "camera", _CAMERA_SPEC)
@@ -466,12 +483,11 @@ def _camera(r: _Reader, node: YNode, base_dir: Path) -> CameraSetup | None:
     seg_text = values.pop("segmentation", None)
     segmentation = None
     if seg_text is not None:
-        segmentation = Path(seg_text)
-        if not segmentation.is_absolute():
-            segmentation = base_dir / segmentation
-        if not segmentation.is_file():
+        segmentation = _segmentation_file(Path(seg_text), base_dir)
+        if segmentation is None:
             r.fail(keys["segmentation"].loc, f"camera.segmentation: no such file "
-                   f"{segmentation} (paths are relative to the cell file)")
+                   f"{base_dir / seg_text} (paths are relative to the cell file) and no "
+                   f"packaged model {seg_text!r} (packaged: {', '.join(packaged_models())})")
     if pose is None:
         return None
     camera = r.build(node.loc, "camera", lambda: RealSenseConfig(T_tool_camera=pose,

@@ -158,7 +158,7 @@ class SceneConfig:
         """
         if self.preset not in PRESETS:
             raise SceneConfigError(
-                f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+                f"unknown scene preset {self.preset!r} (presets: {', '.join(PRESETS)})")
         env = EnvClass.parse(self.env_class)
         if self.port_state not in PORT_STATES:
             raise SceneConfigError(

@@ -156,7 +156,7 @@ def test_backend_failing_to_start_exits_1_and_debug_shows_traceback(
 
 
 @pytest.mark.parametrize("flags, message", [
-    (["--scene", "huge"], "(--scene huge): preset must be one of ['default', 'small'], got 'huge'"),
+    (["--scene", "huge"], "(--scene huge): unknown scene preset 'huge' (presets: small, default)"),
     (["--cables", "40", "--port-state", "empty"],
      "(--cables 40 --port-state empty): n_cables must be an integer in 1..31"),
 ])

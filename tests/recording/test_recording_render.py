@@ -79,7 +79,7 @@ def test_text_render_glyphs_reason_and_no_colour_codes() -> None:
     assert comb.lstrip("│ └├─").startswith("✘ Scripted 'Comb'")
     assert "prongs <stuck> & bent" in comb
     insert = next(line for line in lines if "Insert" in line)
-    assert "✔" in insert and "earlier" in insert and "depth=6 cm" in insert
+    assert "✔" in insert and "done before the last tick" in insert and "depth=6 cm" in insert
 
 
 def test_text_colour_on_request_and_detection(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -76,8 +76,8 @@ def test_backend_checks_its_options_without_building() -> None:
     from bt_cable.sim.scene.errors import SceneConfigError
 
     check_backend_options("sim", BackendOptions(scene="small", cables=8))
-    with pytest.raises(SceneConfigError, match=r"preset must be one of \['default', 'small'\], "
-                                               r"got 'huge'"):
+    with pytest.raises(SceneConfigError, match=r"unknown scene preset 'huge' \(presets: "
+                                               r"small, default\)"):
         check_backend_options("sim", BackendOptions(scene="huge"))
     with pytest.raises(SceneConfigError, match=r"n_cables must be an integer in 1\.\.31 with "
                                                r"the target port empty, got 40"):

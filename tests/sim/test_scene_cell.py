@@ -158,7 +158,7 @@ def test_cable_ports_surround_the_target() -> None:
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [
-    ("preset", "huge", "preset must be one of"),
+    ("preset", "huge", "unknown scene preset 'huge'"),
     ("env_class", "messy", "env_class must be one of"),
     ("port_state", "full", "port_state must be one of"),
     ("target_port", 0, "port number must be"),

@@ -1,0 +1,1 @@
+"""Segmentation models shipped with bt-cable (fitted calibration files, YAML)."""
