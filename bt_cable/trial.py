@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,8 @@ from bt_cable.recording.recorder import Recorder
 from bt_cable.recording.run_folder import write_atomic
 from bt_cable.robots.interface import Cell, ClearanceMeasurement, ClearanceProbe
 from bt_cable.runner import DEFAULT_BUDGET_S, Runner, RunRecord
+
+log = logging.getLogger(__name__)
 
 RESULT_FILE = "result.json"
 
@@ -168,11 +171,17 @@ def run_trial(root: py_trees.behaviour.Behaviour, cell: Cell, *,
     settings = clearance or ClearanceSettings()
     probe = cell if isinstance(cell, ClearanceProbe) else None
     before = _measure(probe, settings)
+    if before is not None:
+        log.info("clearance before the run: %.2f%% of the region occluded", 100 * before.occlusion)
     if folder is not None and before is not None:
         save_clearance_images(folder, "before", before)
     record = Runner(root, cell, tick_rate_hz=tick_rate_hz, budget_s=budget_s,
                     recorder=recorder, operator=operator).run()
     after = _measure(probe, settings) if cell.health() is None else None
+    if after is not None:
+        log.info("clearance after the run: %.2f%% of the region occluded", 100 * after.occlusion)
+    elif before is not None:
+        log.info("clearance after the run not measured: the cell reports %s", cell.health())
     if folder is not None and after is not None:
         save_clearance_images(folder, "after", after)
     result = TrialResult(

@@ -18,6 +18,7 @@ from bt_cable.cli.common import (
     version_text,
 )
 from bt_cable.errors import ConfigurationError
+from bt_cable.logs import DEFAULT_LEVEL, LOG_LEVELS
 
 PROG = "bt-eval"
 
@@ -29,6 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="Exit status: 0 done, 1 interrupted or internal error, "
                      "2 bad input.")
     parser.add_argument("--version", action="version", version=version_text(PROG))
+    parser.add_argument("--log-level", choices=LOG_LEVELS, default=DEFAULT_LEVEL,
+                        help="what the bt_cable loggers (sweep workers too) print to stderr "
+                             "(default warning)")
     sub = parser.add_subparsers(dest="command", parser_class=ArgParser, required=True)
     run = sub.add_parser(
         "run", help="run a sweep (skips trials already in the store)",

@@ -34,6 +34,7 @@ from bt_cable.cli.common import (
 )
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError
 from bt_cable.limits import MAX_SEED
+from bt_cable.logs import DEFAULT_LEVEL, LOG_LEVELS, configure_logging
 from bt_cable.operator_channels import (
     AUDIT_FILE,
     OPERATOR_CHOICES,
@@ -118,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "Groot2Publisher) on PORT and PORT+1 (default 1667), for Groot2 or "
                           "btview")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--log-level", choices=LOG_LEVELS, default=DEFAULT_LEVEL,
+                        help="what the bt_cable loggers print to stderr (default warning); "
+                             "the run's transcript is printed whatever the level")
     add_view_arguments(parser)
     return parser
 
@@ -178,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(parsed, int):
         return parsed
     args = parsed
+    configure_logging(args.log_level, PROG)
     with stop_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does
         return run_guarded(PROG, lambda: _dispatch(args), debug=debug)
 

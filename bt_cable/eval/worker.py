@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import logging
 import os
 import socket
 import time
@@ -13,10 +14,13 @@ from typing import TYPE_CHECKING, Any
 from bt_cable.errors import ConfigurationError
 from bt_cable.eval.record import TrialKey, TrialRecord
 from bt_cable.eval.sweep import SceneGroup, TreeTask
+from bt_cable.logs import configure_from_environment
 
 if TYPE_CHECKING:
     from bt_cable.robots.interface import ClearanceMeasurement
     from bt_cable.sim.backend import SettledScene
+
+log = logging.getLogger(__name__)
 
 
 class SceneCache:
@@ -93,6 +97,7 @@ def run_scene_group(group: SceneGroup) -> Iterator[TrialRecord]:
     record with outcome "error" carrying the traceback, and the next tree runs.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
+    configure_from_environment("bt-eval worker")
     scene = SceneCache(group)
     function: TrialFunction | None = None
     setup_error: BaseException | None = None
@@ -103,12 +108,16 @@ def run_scene_group(group: SceneGroup) -> Iterator[TrialRecord]:
     for tree in group.trees:
         key = group.key(tree)
         start = time.perf_counter()
+        log.info("trial %s: started", key)
         try:
             if function is None:
                 raise setup_error or ConfigurationError("no trial function")
             record = function(scene, tree, group)
         except Exception as exc:
+            log.warning("trial %s raised %s: %s", key, type(exc).__name__, exc)
             record = error_record(key, tree, exc, traceback.format_exc())
+        log.info("trial %s: %s after %.1f s wall", key, record.outcome,
+                 time.perf_counter() - start)
         yield record.with_timing(wall_time=time.perf_counter() - start,
                                  settle_wall_time=scene.settle_wall_time, worker=worker_id())
 

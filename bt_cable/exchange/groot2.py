@@ -164,6 +164,7 @@ class Groot2Publisher:
         if not frames or len(frames[0]) != _HEADER.size:
             return [b"error", b"wrong request header"]
         _, kind, request_id = _HEADER.unpack(frames[0])
+        log.debug("request %r (id %d)", chr(kind), request_id)
         header = _HEADER.pack(PROTOCOL_ID, kind, request_id) + self._tree_id
         if kind == ord("T"):
             return [header, self.tree_xml]

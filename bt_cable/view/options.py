@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -14,6 +15,8 @@ from bt_cable.recording.recorder import Recorder
 
 DEFAULT_VIDEO_FPS = 25.0
 DEFAULT_VIDEO_SIZE = (640, 480)
+
+log = logging.getLogger(__name__)
 
 
 def port_number(text: str) -> int:
@@ -179,5 +182,4 @@ class ViewSession:
             try:
                 close()
             except Exception as exc:  # closing must not hide the run's result
-                print(f"bt-run: warning: closing the viewer: {type(exc).__name__}: {exc}",
-                      file=sys.stderr)
+                log.warning("closing the viewer: %s: %s", type(exc).__name__, exc)

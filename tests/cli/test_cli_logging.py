@@ -1,0 +1,85 @@
+"""Named loggers under `bt_cable`, their level chosen by --log-level; the transcript apart."""
+
+from __future__ import annotations
+
+import io
+import logging
+import socket
+from pathlib import Path
+
+import pytest
+
+from bt_cable import backends
+from bt_cable.cli import bt_run
+from bt_cable.logs import LOG_LEVEL_ENV, configure_from_environment, configure_logging
+
+PRONGS = """\
+bt_cable: 1
+name: prongs
+root:
+  sequence:
+    name: Prongs
+    children:
+      - Open: {angle: 30 deg}
+      - Close
+"""
+
+
+@pytest.fixture(autouse=True)
+def restore_logging(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(LOG_LEVEL_ENV, raising=False)
+    logger = logging.getLogger("bt_cable")
+    monkeypatch.setattr(logger, "handlers", list(logger.handlers))
+    monkeypatch.setattr(logger, "level", logger.level)
+    monkeypatch.setattr(logger, "propagate", logger.propagate)
+
+
+def _free_port_pair() -> int:
+    for _ in range(50):
+        with socket.socket() as a, socket.socket() as b:
+            a.bind(("127.0.0.1", 0))
+            port = int(a.getsockname()[1])
+            try:
+                b.bind(("127.0.0.1", port + 1))
+            except OSError:
+                continue
+            return port
+    raise RuntimeError("no two consecutive free TCP ports")
+
+
+def test_the_level_decides_what_reaches_the_stream() -> None:
+    stream = io.StringIO()
+    configure_logging("info", "bt-run", stream)
+    configure_logging("info", "bt-run", stream)  # again: one handler, not two
+    logging.getLogger("bt_cable.trial").info("clearance %d%%", 12)
+    logging.getLogger("bt_cable.trial").debug("not shown")
+    assert stream.getvalue() == "bt-run: INFO: bt_cable.trial: clearance 12%\n"
+
+
+def test_a_worker_takes_its_parents_level(monkeypatch: pytest.MonkeyPatch) -> None:
+    logger = logging.getLogger("bt_cable")
+    monkeypatch.setattr(logger, "handlers", [])
+    monkeypatch.setenv(LOG_LEVEL_ENV, "debug")
+    configure_from_environment("bt-eval worker")
+    assert logger.level == logging.DEBUG and len(logger.handlers) == 1
+
+
+def test_bad_level_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert bt_run.main(["--log-level", "loud", "--list-nodes"]) == 2
+    assert "invalid choice: 'loud'" in capsys.readouterr().err
+
+
+def test_bt_run_logs_at_info_only_when_asked(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(backends.BACKENDS, "sim", "run_doubles:create_backend")
+    tree = tmp_path / "prongs.yaml"
+    tree.write_text(PRONGS)
+    line = "bt-run: INFO: bt_cable.exchange.groot2: Groot2 publisher on tcp port"
+    port = _free_port_pair()
+    assert bt_run.main([str(tree), "--groot2", str(port), "--out", str(tmp_path / "a")]) == 0
+    quiet = capsys.readouterr()
+    assert line not in quiet.err and "outcome: success" in quiet.out  # the transcript
+    assert bt_run.main([str(tree), "--groot2", str(port), "--log-level", "info",
+                        "--out", str(tmp_path / "b")]) == 0
+    loud = capsys.readouterr()
+    assert line in loud.err and "outcome: success" in loud.out
