@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 "bt-cable's own trial functions (it is imported and run)")
     execution.add_argument("--retry-errors", action="store_true",
                            help="run the sweep's 'error' trials again")
+    execution.add_argument("--keep-runs", action="store_true",
+                           help="keep each trial's run folder under RUN/trials/ (replay with "
+                                "bt-view; the report links them)")
     execution.add_argument("--progress-every", type=int, metavar="N",
                            help="trials between progress lines when stderr is not a terminal")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -173,7 +176,8 @@ def _run(args: argparse.Namespace) -> int:
                                where=where, allow_trial_function=args.allow_trial_function)
     executor = make_executor(args.executor, jobs=args.jobs, address=args.address,
                              start_method=args.start_method)
-    summary = run_sweep(sweep, args.out, executor, progress_every=args.progress_every,
+    summary = run_sweep(sweep, args.out, executor, keep_runs=args.keep_runs,
+                        progress_every=args.progress_every,
                         retry_errors=args.retry_errors)
     print(f"{PROG}: {summary.ran} trial(s) run, {summary.skipped} already recorded, "
           f"{summary.errors} error(s), {summary.wall_s:.1f} s; store: "

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import html
 import json
+import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from urllib.parse import quote
 
 from bt_cable.errors import ConfigurationError
 from bt_cable.eval.plots import conditions, plot_heatmaps, plot_rates, plot_thresholds
+from bt_cable.eval.record import TrialKey
 from bt_cable.eval.store import STORE_FILE, ResultStore
-from bt_cable.eval.summary import Summary, summarize
+from bt_cable.eval.summary import Summary, TrialRow, summarize
+from bt_cable.eval.sweep import RUNS_DIR, trial_run_folder
 
 REPORT_DIR = "report"
 FAILURE_TITLE = "Failure attribution"
@@ -46,7 +50,18 @@ def load_summary(run: Path, sweep: str | None = None, max_threshold: float = 0.1
             sweep = names[0]
         store.sweep_spec(sweep)
         records = store.records(sweep)
-    return summarize(records, sweep=sweep, max_threshold=max_threshold)
+    summary = summarize(records, sweep=sweep, max_threshold=max_threshold)
+    runs_dir = (run if run.is_dir() else run.parent) / RUNS_DIR
+    summary.trial_rows = [replace(t, replay=_replay(runs_dir, sweep, t))
+                          for t in summary.trial_rows]
+    return summary
+
+
+def _replay(runs_dir: Path, sweep: str, t: TrialRow) -> str | None:
+    """The trial's kept run folder, when it holds a finished run (record.json)."""
+    key = TrialKey(sweep, t.tree, t.port_state, t.env_class, t.preset, t.seed)
+    folder = trial_run_folder(runs_dir, key)
+    return str(folder) if (folder / "record.json").is_file() else None
 
 
 def write_report(summary: Summary, folder: Path, *, figures: bool = True) -> ReportFiles:
@@ -60,7 +75,7 @@ def write_report(summary: Summary, folder: Path, *, figures: bool = True) -> Rep
     md = folder / "report.md"
     md.write_text(_markdown(summary, sections))
     page = folder / "report.html"
-    page.write_text(_html(summary, sections))
+    page.write_text(_html(summary, sections, folder))
     data = folder / "report.json"
     data.write_text(json.dumps(summary.to_dict(), indent=1) + "\n")
     return ReportFiles(md, page, data, images)
@@ -155,7 +170,7 @@ def _markdown(s: Summary, sections: list[Section]) -> str:
     return "\n".join(lines)
 
 
-def _html(s: Summary, sections: list[Section]) -> str:
+def _html(s: Summary, sections: list[Section], folder: Path) -> str:
     e = html.escape
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
              f"<title>bt-eval report: {e(s.sweep)}</title><style>",
@@ -181,7 +196,7 @@ def _html(s: Summary, sections: list[Section]) -> str:
             else:
                 parts.append("<p>(none)</p>")
         parts += [f"<img src='{e(i)}' alt='{e(title)}'>" for i in images]
-    parts += _trials_html(s)
+    parts += _trials_html(s, folder)
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 
@@ -209,8 +224,19 @@ def _failures_html(s: Summary, header: list[str], rows: list[list[str]]) -> list
     return parts
 
 
-def _trials_html(s: Summary) -> list[str]:
-    """Every trial, one row each, that the failure counts link to."""
+def _replay_cell(t: TrialRow, folder: Path) -> str:
+    """A kept trial's replay: its snapshot (linked from the report folder `folder`) and
+    the bt-view command; "—" when the sweep kept no run folder for it."""
+    if t.replay is None:
+        return "—"
+    e = html.escape
+    snapshot = Path(os.path.relpath(Path(t.replay) / "snapshot_final.svg", folder)).as_posix()
+    return (f"<a class='replay' href='{e(quote(snapshot))}'>snapshot</a> "
+            f"<code>bt-view {e(t.replay)}</code>")
+
+
+def _trials_html(s: Summary, folder: Path) -> list[str]:
+    """Every trial, one row each, that the failure counts link to, with its replay."""
     e = html.escape
     if not s.trial_rows:
         return []
@@ -218,11 +244,12 @@ def _trials_html(s: Summary) -> list[str]:
              "<p>Every trial of the sweep (tree/port/class/preset/seed), its outcome, whether "
              "the region was clear after it, and the leaf its failure is attributed to.</p>",
              "<table><tr><th>trial</th><th>policy</th><th>outcome</th><th>cleared</th>"
-             "<th>failed leaf</th><th>reason</th></tr>"]
+             "<th>failed leaf</th><th>reason</th><th>replay</th></tr>"]
     for t in s.trial_rows:
         cleared = "—" if t.cleared is None else ("yes" if t.cleared else "no")
         parts.append(f"<tr id='{trial_anchor(t.id)}'><td>{e(t.id)}</td><td>{e(t.policy)}</td>"
                      f"<td>{e(t.outcome)}</td><td>{cleared}</td>"
-                     f"<td>{e(t.failed_path or '')}</td><td>{e(t.reason)}</td></tr>")
+                     f"<td>{e(t.failed_path or '')}</td><td>{e(t.reason)}</td>"
+                     f"<td>{_replay_cell(t, folder)}</td></tr>")
     parts.append("</table>")
     return parts

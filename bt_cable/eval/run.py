@@ -9,7 +9,7 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TextIO
 
@@ -18,7 +18,7 @@ from bt_cable.eval.executors import Executor
 from bt_cable.eval.progress import Progress
 from bt_cable.eval.record import TrialRecord
 from bt_cable.eval.store import STORE_FILE, ResultStore
-from bt_cable.eval.sweep import Sweep
+from bt_cable.eval.sweep import RUNS_DIR, Sweep
 
 LOCK_FILE = "eval.lock"
 
@@ -73,7 +73,8 @@ def run_lock(folder: Path) -> Iterator[None]:
 
 def run_sweep(sweep: Sweep, folder: Path, executor: Executor, *,
               stream: TextIO | None = None, progress_every: int | None = None,
-              retry_errors: bool = False, tty: bool | None = None) -> SweepSummary:
+              retry_errors: bool = False, tty: bool | None = None,
+              keep_runs: bool = False) -> SweepSummary:
     """Run the trials of `sweep` that `folder`'s store does not hold yet.
 
     Each record is committed by this process the moment its worker reports it; a sweep
@@ -87,6 +88,8 @@ def run_sweep(sweep: Sweep, folder: Path, executor: Executor, *,
         progress_every: Trials between progress lines when not a terminal.
         retry_errors: Delete the sweep's "error" trials first, so that they run again.
         tty: Force the progress display's terminal mode.
+        keep_runs: Let each trial write a run folder under `folder/trials/` (replayable
+            with bt-view; the report links them).
 
     Raises:
         ConfigurationError: The folder is locked, or holds this sweep with other settings.
@@ -103,6 +106,9 @@ def run_sweep(sweep: Sweep, folder: Path, executor: Executor, *,
         wanted = set(keys)
         previous = [r for r in store.records(sweep.name) if r.key in wanted]
         groups = sweep.groups(skip={r.key for r in previous})
+        if keep_runs:
+            runs_dir = str((folder / RUNS_DIR).resolve())
+            groups = [replace(g, runs_dir=runs_dir) for g in groups]
         todo = sum(len(g.trees) for g in groups)
         print(f"bt-eval: sweep {sweep.name}: {len(keys)} trials in "
               f"{len({(k.port_state, k.env_class, k.preset, k.seed) for k in keys})} scenes, "

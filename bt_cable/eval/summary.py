@@ -94,6 +94,7 @@ class TrialRow:
     cleared: bool | None
     failed_path: str | None
     reason: str
+    replay: str | None = None  # the trial's kept run folder (bt-eval run --keep-runs)
 
 
 def trial_id(r: TrialRecord) -> str:

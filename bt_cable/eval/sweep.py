@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from importlib.resources import files
@@ -196,12 +197,15 @@ class SceneGroup:
         scene: Port state, environment class, preset and seed.
         trees: The trees to run on it, in order.
         settings: The sweep's settings.
+        runs_dir: Folder where each trial keeps a run folder (`bt-eval run --keep-runs`,
+            see `trial_run_folder`), or None; not a setting (it changes no result).
     """
 
     sweep: str
     scene: SceneKey
     trees: tuple[TreeTask, ...]
     settings: SweepSettings
+    runs_dir: str | None = None
 
     def key(self, tree: TreeTask) -> TrialKey:
         s = self.scene
@@ -211,7 +215,18 @@ class SceneGroup:
         return [self.key(t) for t in self.trees]
 
     def with_trees(self, trees: Sequence[TreeTask]) -> SceneGroup:
-        return SceneGroup(self.sweep, self.scene, tuple(trees), self.settings)
+        return SceneGroup(self.sweep, self.scene, tuple(trees), self.settings, self.runs_dir)
+
+
+RUNS_DIR = "trials"  # under the sweep's run folder, with --keep-runs
+
+
+def trial_run_folder(runs_dir: Path, key: TrialKey) -> Path:
+    """The run folder a kept trial writes: `<runs_dir>/<sweep>/<tree>-<port>-<class>-<preset>
+    -seed<N>` (what the report links as the trial's replay)."""
+    name = f"{key.tree}-{key.port_state}-{key.env_class}-{key.preset}-seed{key.seed}"
+    return runs_dir / re.sub(r"[^A-Za-z0-9_.-]", "_", key.sweep) / re.sub(
+        r"[^A-Za-z0-9_.-]", "_", name)
 
 
 @dataclass(frozen=True)

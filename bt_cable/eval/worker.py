@@ -5,15 +5,17 @@ from __future__ import annotations
 import importlib
 import logging
 import os
+import shutil
 import socket
 import time
 import traceback
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bt_cable.errors import ConfigurationError
 from bt_cable.eval.record import TrialKey, TrialRecord
-from bt_cable.eval.sweep import SceneGroup, TreeTask
+from bt_cable.eval.sweep import SceneGroup, TreeTask, trial_run_folder
 from bt_cable.logs import configure_from_environment
 
 if TYPE_CHECKING:
@@ -153,9 +155,10 @@ def simulate_trial(scene: SceneCache, tree: TreeTask, group: SceneGroup) -> Tria
         return measurement
 
     cell.measure_clearance = recording_measure  # type: ignore[method-assign]
+    folder, recorder = _kept_run(group, tree)
     try:
-        result = run_trial(root, cell, folder=None, tick_rate_hz=settings.tick_rate_hz,
-                           budget_s=settings.budget_s,
+        result = run_trial(root, cell, folder=folder, recorder=recorder,
+                           tick_rate_hz=settings.tick_rate_hz, budget_s=settings.budget_s,
                            clearance=ClearanceSettings(settings.region_width,
                                                        settings.region_height,
                                                        settings.threshold))
@@ -163,6 +166,24 @@ def simulate_trial(scene: SceneCache, tree: TreeTask, group: SceneGroup) -> Tria
         cell.close()
     return record_from_result(group.key(tree), tree, result.to_dict(), measurements,
                               settings.grid_cols, settings.grid_rows)
+
+
+def _kept_run(group: SceneGroup, tree: TreeTask) -> tuple[Path | None, Any]:
+    """The run folder and its recorder when the sweep keeps runs (`--keep-runs`), else
+    (None, None). A folder left by an earlier attempt of this trial (an error being run
+    again) is replaced: the store holds no record of it."""
+    if group.runs_dir is None:
+        return None, None
+    from bt_cable.recording.run_folder import RunFolder
+
+    key = group.key(tree)
+    path = trial_run_folder(Path(group.runs_dir), key)
+    if path.exists():
+        shutil.rmtree(path)
+    metadata = {"tree_name": tree.spec.name, "tree_file": tree.spec.file, "seed": key.seed,
+                "sweep": key.sweep, "port_state": key.port_state, "env_class": key.env_class,
+                "preset": key.preset, "backend": "sim"}
+    return path, RunFolder(path, snapshots="end", metadata=metadata, title=tree.spec.name)
 
 
 def record_from_result(key: TrialKey, tree: TreeTask, result: dict[str, Any],

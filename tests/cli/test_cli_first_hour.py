@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import shutil
@@ -112,7 +113,9 @@ def test_snapshot_and_summary_share_one_clock_and_tick_count(
 
 @pytest.mark.usefixtures("test_backend")
 def test_the_operator_notice_only_for_trees_that_ask(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(bt_run.sys, "stdin", io.StringIO(""))  # not a TTY, even under -s
     quiet, asking = tmp_path / "quiet.yaml", tmp_path / "asking.yaml"
     quiet.write_text(PRONGS)
     asking.write_text(ASKING)

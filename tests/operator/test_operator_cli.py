@@ -60,11 +60,13 @@ def test_autonomy_run_asks_and_audits(tree: Path, tmp_path: Path,
     assert record["run"]["autonomy"] == "low"
 
 
-def test_without_a_tty_the_run_says_it_answers_abort(tree: Path, tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch,
-                                                     capsys: pytest.CaptureFixture[str]) -> None:
+def test_without_a_tty_a_tree_that_never_asks_gets_no_notice(
+        tree: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Prongs has no operator leaf: no notice (issue 18; tests/cli/test_cli_first_hour.py
+    checks that a tree with one still gets it)."""
     monkeypatch.setitem(backends.BACKENDS, "sim", "run_doubles:create_backend")
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))  # not a TTY, also under `pytest -s`
     assert main([str(tree), "--out", str(tmp_path / "run")]) == 0
-    assert "stdin is not a terminal" in capsys.readouterr().out
+    assert "stdin is not a terminal" not in capsys.readouterr().out
     assert (tmp_path / "run" / "operator_audit.jsonl").read_text() == ""
