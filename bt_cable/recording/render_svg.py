@@ -68,8 +68,8 @@ def render_svg(snapshot: Snapshot) -> str:
     title = snapshot.title or "bt-cable snapshot"
     out.append(f'<text x="{_GAP_X}" y="18" font-size="14" font-weight="bold">'
                f"{escape(title)}</text>")
-    out.append(f'<text x="{_GAP_X}" y="34" fill="#555">tick {snapshot.tick}, '
-               f't = {snapshot.time:.2f} s</text>')
+    out.append(f'<text x="{_GAP_X}" y="34" fill="#555">after {snapshot.tick + 1} ticks, '
+               f't = {snapshot.time:.2f} s</text>')  # counted as the summary counts them
     for box in _walk(root):
         if box.stacked:
             rail = box.x - _BOX_W / 2 - _RAIL

@@ -109,6 +109,8 @@ def test_snapshot_and_summary_share_one_clock_and_tick_count(
     assert snap is not None and summary is not None, out
     assert snap.groups() == summary.groups()
     assert "— earlier" not in out
+    svg = (tmp_path / "run" / "snapshot_final.svg").read_text()
+    assert f"after {snap.group(1)} ticks, t = {snap.group(2)} s" in svg
 
 
 @pytest.mark.usefixtures("test_backend")
