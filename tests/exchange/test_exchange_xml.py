@@ -217,3 +217,17 @@ def test_behaviortree_cpp_builds_every_exported_tree(tree: Path, tmp_path: Path)
     ok = _expected_visits(spec.root, expected)
     assert visits == expected
     assert status == (btpy.NodeStatus.SUCCESS if ok else btpy.NodeStatus.FAILURE)
+
+
+def test_xml_beyond_the_budgets_is_refused_located(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    deep = tmp_path / "deep.xml"
+    deep.write_text('<root BTCPP_format="4"><BehaviorTree ID="d">' + "<Inverter>" * 100
+                    + "<Close/>" + "</Inverter>" * 100 + "</BehaviorTree></root>")
+    assert main(["--import-xml", str(deep)]) == 2
+    assert "nested more than 64 nodes deep" in capsys.readouterr().err
+    bomb = tmp_path / "bomb.xml"
+    bomb.write_text('<!DOCTYPE r [<!ENTITY a "aaaa">]>\n<root BTCPP_format="4"/>\n')
+    assert main(["--import-xml", str(bomb)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"bt-run: error: {bomb}:1:") and "a DOCTYPE is not allowed" in err
