@@ -109,21 +109,22 @@ def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None
     Args:
         node: The node.
         registry: The catalogue the tree was loaded with.
-        uid_of: Numbers each node (`_uid`, as Groot2's publisher writes it), or None.
+        uid_of: Numbers each node (`_uid`) and names every node, as BT.CPP's Groot2
+            publisher writes its tree; None for a tree file.
         subtrees: Where to put included files as `<SubTree>`s; None inlines them.
     """
     node_type = registry.get(node.node_type)
     attrs: dict[str, str] = {}
     if node.category is Category.LEAF:
         tag = node.node_type
-        if node.name != node.node_type:
+        if node.name != node.node_type or uid_of is not None:  # Groot2's XML: always named
             attrs["name"] = node.name
         if node.node_id is not None:
             attrs[btcpp.ID_ATTR] = node.node_id
         attrs.update(_changed_params(node, node_type))
     else:
         tag, ports = _control(node)
-        if node.name != tag:
+        if node.name != tag or uid_of is not None:
             attrs["name"] = node.name
         attrs.update(ports)
         if node.node_id is not None:

@@ -173,3 +173,55 @@ def test_a_taken_port_is_a_clear_error(tmp_path: Path) -> None:
             second.start()
     finally:
         first.close()
+
+
+TREES = sorted((Path(__file__).resolve().parents[2] / "trees").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("tree", TREES, ids=[t.stem for t in TREES])
+def test_it_answers_as_behaviortree_cpps_own_publisher(tree: Path) -> None:
+    """BT.CPP's Groot2Publisher (behaviortreepy) serving the same tree answers alike.
+
+    The BT.CPP tree is built from the XML our publisher serves, with the leaves' ports and
+    the `_uid`s stripped (behaviortreepy registers only port-less simple actions); both
+    must number the nodes alike, send the same reply header and the same status buffer.
+    """
+    import xml.etree.ElementTree as ET
+
+    btpy = pytest.importorskip("behaviortreepy", reason="behaviortreepy ([dev] extra)")
+    from bt_cable.registry import Category
+
+    spec = load_tree(tree)
+    leaves = {t.name for t in spec.registry if t.category is Category.LEAF}
+    ours = Groot2Publisher(spec, _free_port_pair(), host="127.0.0.1")
+    served = ET.fromstring(ours.tree_xml)
+    for element in served.iter():
+        element.attrib.pop("_uid", None)
+        if element.tag in leaves:
+            for port in [k for k in element.attrib if not k.startswith("_") and k != "name"]:
+                del element.attrib[port]
+    factory = btpy.BehaviorTreeFactory()
+    for name in sorted(leaves):
+        factory.register_simple_action(name, lambda node: btpy.NodeStatus.SUCCESS)
+    reference_tree = factory.create_tree_from_text(ET.tostring(served, encoding="unicode"))
+    theirs_port = _free_port_pair()
+    reference = btpy.Groot2Publisher(reference_tree, theirs_port)
+    ours.start()
+    context = zmq.Context()
+    try:
+        answers = []
+        for port in (theirs_port, ours.port):
+            sock = context.socket(zmq.REQ)
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.connect(f"tcp://127.0.0.1:{port}")
+            header, xml = _request(sock, b"T", 41)
+            status_header, status = _request(sock, b"S", 42)
+            uids = [(e.tag, e.get("name"), e.get("_uid"))
+                    for e in ET.fromstring(xml).iter() if e.get("_uid")]
+            answers.append((header[:6], len(header), status_header[:6], status, uids))
+            sock.close()
+        assert answers[1] == answers[0]
+    finally:
+        context.term()
+        ours.close()
+        del reference
