@@ -25,13 +25,16 @@ from bt_cable.cli.common import (
     EXIT_USAGE,
     ArgParser,
     UsageError,
+    choose_gl_backend,
     error,
     parse_args,
     print_diagnostics,
     run_guarded,
+    version_text,
 )
 from bt_cable.errors import BackendError, BtCableError, ConfigurationError
 from bt_cable.limits import MAX_SEED
+from bt_cable.logs import DEFAULT_LEVEL, LOG_LEVELS, configure_logging
 from bt_cable.operator_channels import (
     AUDIT_FILE,
     OPERATOR_CHOICES,
@@ -51,6 +54,7 @@ from bt_cable.trial import TrialResult, run_trial
 from bt_cable.view.options import ViewSession, add_view_arguments, check_view_options, draw_trees
 
 PROG = "bt-run"
+SCENE_PRESETS = ("small", "default")  # sim/scene/cell.py's PRESETS (a test keeps them equal)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("trees", nargs="*", metavar="TREE", help="tree file(s) (.yaml)")
     parser.add_argument("--backend", default="sim", help="backend: sim or hardware (default sim)")
+    parser.add_argument("--version", action="version", version=version_text(PROG))
     mode = parser.add_argument_group("modes (no run)")
     mode.add_argument("--check", action="store_true",
                       help="validate the trees and exit (0 all valid, 2 otherwise)")
@@ -69,13 +74,20 @@ def build_parser() -> argparse.ArgumentParser:
                       help="print the catalogue of node types and their parameters")
     mode.add_argument("--schema", action="store_true",
                       help="print the JSON schema of tree files")
+    mode.add_argument("--export-xml", action="store_true",
+                      help="write TREE as BehaviorTree.CPP 4 XML (to --out FILE or stdout)")
+    mode.add_argument("--import-xml", action="store_true",
+                      help="convert a BehaviorTree.CPP XML file (TREE) to a bt-cable YAML tree "
+                           "(to --out FILE.yaml or stdout) and validate it")
     tree = parser.add_argument_group("tree")
     tree.add_argument("--set", action="append", default=[], metavar="K=V",
                       help="override a tree parameter, e.g. --set comb.length=4cm (repeatable)")
     scene = parser.add_argument_group("backend")
     scene.add_argument("--seed", type=_seed, default=0,
                        help=f"random seed, 0 to {MAX_SEED} (default 0)")
-    scene.add_argument("--scene", metavar="PRESET", help="scene preset")
+    scene.add_argument("--scene", metavar="PRESET",
+                       help=f"sim scene preset: {' or '.join(SCENE_PRESETS)} (default "
+                            f"{SCENE_PRESETS[-1]})")
     scene.add_argument("--cables", type=_positive_int, metavar="N", help="number of cables")
     scene.add_argument("--segments", type=_positive_int, metavar="N",
                        help="segments per cable")
@@ -102,7 +114,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--autonomy", choices=AUTONOMY_CHOICES, metavar="LEVEL",
                      help=f"autonomy level ({', '.join(AUTONOMY_CHOICES)}): leaves needing a "
                           "higher level ask the operator before acting (default: none ask)")
+    run.add_argument("--groot2", type=_tcp_port, nargs="?", const=1667, metavar="PORT",
+                     help="publish the running tree over Groot2's protocol (BT.CPP's "
+                          "Groot2Publisher) on PORT and PORT+1 (default 1667), for Groot2 or "
+                          "btview")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--log-level", choices=LOG_LEVELS, default=DEFAULT_LEVEL,
+                        help="what the bt_cable loggers print to stderr (default warning); "
+                             "the run's transcript is printed whatever the level")
     add_view_arguments(parser)
     return parser
 
@@ -114,6 +133,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _tcp_port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a TCP port, got {text!r}") from None
+    if not 1 <= value <= 65534:  # PORT + 1 is bound too
+        raise argparse.ArgumentTypeError(f"a port must be in 1..65534, got {text}")
     return value
 
 
@@ -153,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(parsed, int):
         return parsed
     args = parsed
+    configure_logging(args.log_level, PROG)
     with stop_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does
         return run_guarded(PROG, lambda: _dispatch(args), debug=debug)
 
@@ -162,6 +192,8 @@ def _error(message: str, status: int) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    from bt_cable.language.loader import parse_set_option
+
     if args.list_nodes or args.schema:
         from bt_cable.nodes import default_registry
 
@@ -177,10 +209,16 @@ def _dispatch(args: argparse.Namespace) -> int:
         return EXIT_OK
     if not args.trees:
         raise UsageError("no tree file given (or use --list-nodes / --schema)")
+    if args.export_xml or args.import_xml:
+        from bt_cable.exchange.commands import export_command, import_command
+
+        if args.import_xml:
+            return import_command(args.trees, args.out)
+        overrides = dict(parse_set_option(text) for text in args.set)
+        return export_command(args.trees, overrides, args.out)
     check_view_options(args)
     if args.draw:
         return draw_trees(args.trees, args.set, args.out)
-    from bt_cable.language.loader import parse_set_option
 
     overrides = dict(parse_set_option(text) for text in args.set)
     bad_cell = _check_cell_options(args)  # --check validates --cell too
@@ -188,6 +226,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return max(_check(args.trees, overrides), bad_cell or EXIT_OK)
     if bad_cell is not None:
         return bad_cell
+    if args.backend == "sim" or args.dry_run:
+        note = choose_gl_backend()
+        if note:
+            print(f"{PROG}: {note}", file=sys.stderr, flush=True)
     statuses = []
     for tree in args.trees:
         if stop_requested() is not None:  # stopped by a signal: start no other run
@@ -319,15 +361,27 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
                            "not a robots.interface.Cell")
     operator: AuditedOperator | None = None
     view: ViewSession | None = None
+    groot2 = None
     try:
         operator = _operator(args, root, cell, out, spec.autonomy)
         progress = ProgressPrinter(sys.stdout)
         view = ViewSession(args, out, spec.name, cell)
+        if args.groot2 is not None:
+            from bt_cable.exchange.groot2 import Groot2Publisher
+
+            groot2 = Groot2Publisher(spec, args.groot2)
+            groot2.start()
+            print(f"{PROG}: Groot2 publisher on port {args.groot2} (watch with: btview "
+                  f"--port {args.groot2})", flush=True)
         trial = run_trial(root, cell, folder=out,
-                          recorder=Recorders(folder, progress, *view.recorders),
+                          # Groot2 before the progress lines: what is printed is served
+                          recorder=Recorders(folder, *([groot2] if groot2 is not None else []),
+                                             progress, *view.recorders),
                           tick_rate_hz=args.tick_rate, budget_s=args.budget, operator=operator)
         record = trial.record
     finally:
+        if groot2 is not None:
+            groot2.close()
         if view is not None:
             view.close()
         if operator is not None:
@@ -348,16 +402,27 @@ def _operator(args: argparse.Namespace, root: Any, cell: Cell, out: Path,
     """The run's operator channel, audited to the run folder; applies the autonomy level
     (`--autonomy`, else the tree file's `autonomy:`)."""
     spec, note = (args.operator, "") if args.operator else default_operator_spec()
-    if note:
+    level = args.autonomy or tree_autonomy  # the command line overrides the tree file
+    asking = apply_autonomy(root, level) if level else 0
+    if note and (asking or _has_operator_leaf(root)):  # no notice where nothing asks
         print(f"{PROG}: {note}", flush=True)
     operator = AuditedOperator(make_operator(spec, clock=cell.clock), out / AUDIT_FILE,
                                clock=cell.clock)
-    level = args.autonomy or tree_autonomy  # the command line overrides the tree file
     if level:
-        asking = apply_autonomy(root, level)
         print(f"{PROG}: autonomy {level}: {asking} leaf(s) ask the operator ({spec}) "
               "before acting", flush=True)
     return operator
+
+
+OPERATOR_LEAVES = ("EscalateToOperator", "RecoverArm")  # the leaves that ask a person
+
+
+def _has_operator_leaf(root: Any) -> bool:
+    """Whether the built tree holds a leaf that asks the operator."""
+    from bt_cable.language.meta import meta_of
+
+    return any((meta := meta_of(node)) is not None and meta.node_type in OPERATOR_LEAVES
+               for node in root.iterate())
 
 
 def _run_dir(out: Path | None, tree: Path, seed: int, several: bool) -> Path:
@@ -378,9 +443,13 @@ def _summary(record: RunRecord, folder: RunFolder, stream: TextIO, *, debug: boo
     if folder.final_snapshot is not None:  # the tree as it was visited, failures in red
         stream.write(render_text(folder.final_snapshot, colour=colour_enabled(stream)))
         stream.write("\n")
+    clock = ""
+    if folder.final_snapshot is not None:  # the snapshot's clock: t of the first and last tick
+        end = folder.final_snapshot.time
+        clock = f" (t = {end - record.duration_s:.2f} .. {end:.2f} s)"
     lines = [f"outcome: {record.outcome}"
              + (f" ({record.reason})" if show_reason else "")
-             + f"  [{record.duration_s:.2f} s backend time, {record.ticks} ticks, "
+             + f"  [{record.ticks} ticks, {record.duration_s:.2f} s backend time{clock}, "
                f"{record.wall_s:.2f} s wall]"]
     if not record.ok:
         text = format_attribution(record.attribution, verbose=True)
