@@ -8,8 +8,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import py_trees
 
-from bt_cable.errors import BackendError
-from bt_cable.params import Param, resolve_params
+from bt_cable.data import DataBoard, Datum, InputRecord, Output
+from bt_cable.errors import BackendError, ParameterError
+from bt_cable.params import DataRef, Param, resolve_params
 from bt_cable.robots.interface import Cell
 
 if TYPE_CHECKING:
@@ -47,16 +48,29 @@ class Leaf(py_trees.behaviour.Behaviour):
 
     Subclasses set `PARAMS` and call `self.succeed(...)` / `self.fail(...)` from
     `step` to finish with a reason and evidence.
+
+    Data between leaves (bt_cable/data.py): a leaf that declares `OUTPUTS` gives every
+    one of them with `set_outputs(...)` before `succeed(...)`; they are written to the tree's board
+    then, and only on success. A parameter given as `{from: id.key}` (a DataRef) is read
+    from the board when the activation starts, parsed against its declaration (units,
+    range) and recorded in `inputs`; a missing or out-of-range value fails the leaf
+    before it commands anything.
     """
 
     NODE_TYPE: ClassVar[str] = ""
     PARAMS: ClassVar[tuple[Param, ...]] = ()
+    OUTPUTS: ClassVar[tuple[Output, ...]] = ()
 
     def __init__(self, name: str, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(name=name)
         self._base_params: dict[str, Any] = resolve_params(self.PARAMS, params or {})
-        self.check_params(self._base_params)
+        if not self.data_refs():
+            self.check_params(self._base_params)
         self._overrides: dict[str, Any] = {}
+        self._inputs: dict[str, InputRecord] = {}
+        self.written: dict[str, Any] = {}
+        self._outputs_given: dict[str, Any] = {}
+        self._board: DataBoard | None = None
         self._robot: Cell | None = None
         self.outcome: LeafOutcome | None = None
         self.measurements: dict[str, float] = {}
@@ -76,16 +90,64 @@ class Leaf(py_trees.behaviour.Behaviour):
 
     @property
     def params(self) -> dict[str, Any]:
-        """Effective parameters [SI]: declared values with any active overrides."""
-        return {**self._base_params, **self._overrides}
+        """Effective parameters [SI]: declared values, the values read from the board in
+        this activation (a DataRef until then), and any active overrides."""
+        taken = {name: record.value for name, record in self._inputs.items()}
+        return {**self._base_params, **taken, **self._overrides}
+
+    @property
+    def inputs(self) -> dict[str, InputRecord]:
+        """The parameters read from the board in this activation, by parameter name."""
+        return {k: v for k, v in self._inputs.items() if k not in self._overrides}
+
+    def data_refs(self) -> dict[str, DataRef]:
+        """Parameters bound to another leaf's output (`{from: id.key}`), by name."""
+        return {k: v for k, v in self._base_params.items() if isinstance(v, DataRef)}
 
     def set_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Replace the active overrides (already-parsed SI values); {} restores the base."""
         unknown = set(overrides) - set(self._base_params)
         if unknown:
             raise KeyError(f"{self.name}: unknown parameter(s) {sorted(unknown)}")
-        self.check_params({**self._base_params, **overrides})
+        merged = {**self._base_params, **overrides}
+        if not any(isinstance(v, DataRef) for v in merged.values()):
+            self.check_params(merged)
         self._overrides = dict(overrides)
+
+    def bind_board(self, board: DataBoard) -> None:
+        """Use `board` for this leaf's outputs and data-bound parameters (build_tree does)."""
+        self._board = board
+
+    @property
+    def board(self) -> DataBoard:
+        if self._board is None:  # built by hand: a board of its own
+            self._board = DataBoard()
+        return self._board
+
+    def _take_inputs(self) -> str | None:
+        """Read the data-bound parameters from the board; the reason if one cannot be."""
+        self._inputs = {}
+        declared = {p.name: p for p in self.PARAMS}
+        for name, ref in self.data_refs().items():
+            if name in self._overrides:
+                continue
+            datum = self.board.read(ref)
+            if datum is None:
+                return (f"parameter '{name}' reads {ref.text}, which has no value yet "
+                        f"(no leaf with id '{ref.writer}' has succeeded)")
+            try:
+                value = declared[name].parse(datum.value)
+            except ParameterError as error:
+                return (f"parameter '{name}' from {ref.text} = {datum.value!r} (written by "
+                        f"{datum.writer_type} at {datum.time:.2f} s): {error}")
+            self._inputs[name] = InputRecord(ref.text, value, datum.writer_type,
+                                             datum.writer_path, datum.time)
+        if self._inputs:
+            try:
+                self.check_params(self.params)
+            except ParameterError as error:
+                return f"parameters read from the board: {error}"
+        return None
 
     # -- robot binding ----------------------------------------------------------------
     def setup(self, **kwargs: Any) -> None:
@@ -114,6 +176,14 @@ class Leaf(py_trees.behaviour.Behaviour):
         return self.robot.clock.now()
 
     @property
+    def type_name(self) -> str:
+        """The leaf's tree-language type (`Comb`), or its class name when unregistered."""
+        meta = getattr(self, "bt_meta", None)
+        if meta is not None:
+            return str(meta.node_type)
+        return self.NODE_TYPE or type(self).__name__
+
+    @property
     def node_path(self) -> str:
         """The leaf's path in the built tree (its name when built by hand)."""
         meta = getattr(self, "bt_meta", None)
@@ -123,9 +193,16 @@ class Leaf(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         self.outcome = None
         self.measurements = {}
+        self.written = {}
+        self._outputs_given = {}
         self.started_at = self.now()
         self.feedback_message = ""
         self._confirmation = None
+        if self.data_refs():
+            problem = self._take_inputs()
+            if problem is not None:
+                self.fail(problem)
+                return
         if self._autonomy is not None:
             self._confirmation = self._autonomy.confirm(self, self._confirmer)
             if self._confirmation is not None:
@@ -182,8 +259,31 @@ class Leaf(py_trees.behaviour.Behaviour):
         """Record measured values for the tick log."""
         self.measurements.update({k: float(v) for k, v in values.items()})
 
+    def set_outputs(self, **values: Any) -> None:
+        """Give this activation's outputs; they are written to the board on success."""
+        self._outputs_given.update(values)
+
     def succeed(self, summary: str = "", **evidence: float) -> Status:
+        """Finish with SUCCESS; a leaf with OUTPUTS must have given all of them
+        (`set_outputs`), else it fails saying which are missing."""
+        declared = [o.name for o in self.OUTPUTS]
+        given, self._outputs_given = self._outputs_given, {}
+        missing = [name for name in declared if name not in given]
+        unknown = sorted(set(given) - set(declared))
+        if missing or unknown:
+            problem = (f"missing output(s) {', '.join(missing)}" if missing
+                       else f"undeclared output(s) {', '.join(unknown)}")
+            return self.fail(f"{self.type_name} succeeded without its "
+                             f"declared outputs: {problem}", **evidence)
         self.measure(**evidence)
+        if given:
+            meta = getattr(self, "bt_meta", None)
+            writer = meta.node_id if meta is not None and meta.node_id else self.name
+            now = self.now()
+            for name in declared:
+                self.board.write(writer, name, Datum(given[name], self.type_name,
+                                                     self.node_path, now))
+            self.written = {name: given[name] for name in declared}
         self.outcome = LeafOutcome(Status.SUCCESS, summary, dict(self.measurements), self.now())
         self.feedback_message = summary
         return Status.SUCCESS

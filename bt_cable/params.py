@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
-from bt_cable.errors import ParameterError, quote
+from bt_cable.errors import Location, ParameterError, quote
 from bt_cable.limits import MAX_INT_PARAM
 
 
@@ -122,6 +122,29 @@ def parse_quantity(value: Any, dimension: Dimension) -> float:
     return result
 
 
+@dataclass(frozen=True)
+class DataRef:
+    """A parameter value taken at run time from another leaf's output (`{from: id.key}`).
+
+    Attributes:
+        writer: The `id` of the leaf that writes the value.
+        key: The name of the output the writer declares.
+        location: Where the reference is written, for messages; None if unknown.
+    """
+
+    writer: str
+    key: str
+    location: Location | None = field(default=None, compare=False)
+
+    @property
+    def text(self) -> str:
+        """The reference as written: "clutter.across"."""
+        return f"{self.writer}.{self.key}"
+
+    def __str__(self) -> str:
+        return f"{{from: {self.text}}}"
+
+
 class Kind(Enum):
     """The type of a declared parameter."""
 
@@ -218,7 +241,9 @@ def resolve_params(
 ) -> dict[str, Any]:
     """Parse `given` against `declared` with defaults; ParameterError on the first problem.
 
-    The tree loader validates with locations first; this is the programmatic path.
+    The tree loader validates with locations first; this is the programmatic path. A
+    DataRef value (`{from: id.key}`) is kept as it is: the leaf reads and parses it when
+    it starts (bt_cable/data.py).
     """
     table = {p.name: p for p in declared}
     unknown = sorted(set(given) - set(table))
@@ -229,7 +254,8 @@ def resolve_params(
     result: dict[str, Any] = {}
     for param in declared:
         if param.name in given:
-            result[param.name] = param.parse(given[param.name])
+            value = given[param.name]
+            result[param.name] = value if isinstance(value, DataRef) else param.parse(value)
         elif param.required:
             raise ParameterError(f"missing required parameter '{param.name}'")
         else:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any, TypeVar
 
+from bt_cable.data import Output
 from bt_cable.errors import RegistryError
 from bt_cable.params import Param
 
@@ -31,6 +32,7 @@ class NodeType:
         factory: Builds the py_trees behaviour. For leaves, the Leaf subclass.
         check: Validates the parsed parameters together (a constraint between two of
             them); raises ParameterError. None: each parameter stands alone.
+        outputs: Values the node writes when it succeeds (leaves; bt_cable/data.py).
     """
 
     name: str
@@ -41,6 +43,7 @@ class NodeType:
     max_children: int | None
     factory: Callable[..., Any]
     check: Callable[[Mapping[str, Any]], None] | None = None
+    outputs: tuple[Output, ...] = ()
 
 
 class Registry:
@@ -79,12 +82,17 @@ def register_leaf(name: str) -> Callable[[L], L]:
     """Class decorator: register a Leaf subclass under its YAML `name`.
 
     The class must define `PARAMS` (a tuple of Param) and a docstring whose first
-    line is the catalogue's one-line doc.
+    line is the catalogue's one-line doc; `OUTPUTS` (a tuple of Output) if it writes
+    values for other leaves. An output named like a parameter is an error.
     """
 
     def wrap(cls: L) -> L:
         doc = (cls.__doc__ or "").strip().splitlines()
         cls.NODE_TYPE = name  # type: ignore[attr-defined]
+        outputs = tuple(getattr(cls, "OUTPUTS", ()))
+        names = [o.name for o in outputs]
+        if len(set(names)) != len(names):
+            raise RegistryError(f"leaf '{name}' declares an output twice: {names}")
         REGISTRY.add(NodeType(
             name=name,
             category=Category.LEAF,
@@ -94,6 +102,7 @@ def register_leaf(name: str) -> Callable[[L], L]:
             max_children=0,
             factory=cls,
             check=getattr(cls, "check_params", None),
+            outputs=outputs,
         ))
         return cls
 

@@ -7,9 +7,11 @@ from typing import Any
 
 import py_trees
 
+from bt_cable.data import DataBoard
 from bt_cable.errors import RegistryError
 from bt_cable.language.meta import NodeMeta
 from bt_cable.language.spec import NodeSpec, TreeSpec
+from bt_cable.leaf import Leaf
 from bt_cable.registry import Category, Registry
 
 Behaviour = py_trees.behaviour.Behaviour
@@ -19,7 +21,8 @@ def build_tree(spec: TreeSpec, registry: Registry | None = None) -> Behaviour:
     """Build fresh py_trees behaviours for a loaded tree.
 
     Leaves are built as `LeafClass(name=display_name, params=<SI dict>)`, composites and
-    decorators through their registered factories. Every behaviour gets `bt_meta`.
+    decorators through their registered factories. Every behaviour gets `bt_meta`, and
+    every leaf the tree's own DataBoard (the outputs one leaf writes for another).
 
     Args:
         spec: A tree from `load_tree`.
@@ -28,7 +31,12 @@ def build_tree(spec: TreeSpec, registry: Registry | None = None) -> Behaviour:
     Returns:
         The root behaviour.
     """
-    return build_node(spec.root, registry if registry is not None else spec.registry)
+    root = build_node(spec.root, registry if registry is not None else spec.registry)
+    board = DataBoard()
+    for behaviour in root.iterate():
+        if isinstance(behaviour, Leaf):
+            behaviour.bind_board(board)
+    return root
 
 
 def build_node(node: NodeSpec, registry: Registry, path: str = "") -> Behaviour:

@@ -36,6 +36,7 @@ def format_catalogue(registry: Registry) -> str:
             lines.extend(_node_lines(node_type))
     lines.append("")
     lines.append("Every node also takes 'name' (display name) and 'id' (for retry 'vary' keys).")
+    lines.append("'-> name' rows are outputs: a leaf parameter takes one as {from: <id>.<name>}.")
     return "\n".join(lines) + "\n"
 
 
@@ -50,6 +51,8 @@ def _node_lines(node_type: NodeType) -> list[str]:
                          "required" if slot.required else "optional", slot.doc))
     for param in node_type.params:
         rows.append((param.name, kind_text(param), ", ".join(details(param)), param.doc))
+    for output in node_type.outputs:
+        rows.append((f"-> {output.name}", output.type_text(), "output", output.doc))
     if not rows:
         return lines
     widths = [max(len(row[i]) for row in rows) for i in range(3)]

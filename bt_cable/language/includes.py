@@ -6,7 +6,8 @@ import dataclasses
 import os
 from typing import TYPE_CHECKING
 
-from bt_cable.errors import Location
+from bt_cable.errors import Diagnostic, Location
+from bt_cable.language.dataflow import read_data_ref
 from bt_cable.language.header import read_header
 from bt_cable.language.references import (
     PARAM_NAME,
@@ -119,10 +120,18 @@ def _site_params(
                           + (f" ({display} declares: {known})" if known and not hint else "")
                           + (f" ({display} declares no params)" if not known else ""))
             continue
+        ref = read_data_ref(value, f"include parameter '{name}'")
+        if isinstance(ref, Diagnostic):
+            ok = False
+            checker.diagnostics.append(ref)
+            continue
+        if ref is not None:  # {from: id.key}: the leaves that use it read it at run time
+            scope[name] = ParamValue(ref, value.loc)
+            continue
         if not isinstance(value, YScalar) or value.value is None:
             ok = False
-            checker.error(value.loc, f"include parameter '{name}' must be a number, string or "
-                          f"boolean, got {describe(value)}")
+            checker.error(value.loc, f"include parameter '{name}' must be a number, string, "
+                          f"boolean or {{from: <id>.<output>}}, got {describe(value)}")
             continue
         resolved = checker.resolve(value, ctx)
         if resolved is None:

@@ -11,6 +11,7 @@ from typing import Any
 import yaml
 
 from bt_cable.errors import ConfigurationError, Diagnostic, Location, TreeFileError
+from bt_cable.language.dataflow import check_dataflow
 from bt_cable.language.header import read_header
 from bt_cable.language.references import PARAM_NAME, ParamValue, Scope, did_you_mean
 from bt_cable.language.spec import TreeSpec
@@ -83,6 +84,8 @@ def _load(
             continue
         scope[name] = ParamValue(override_value(text), where or f"--set {name}={text}")
     root = checker.root(FileContext(header=header, scope=scope, chain=((resolved, display),)))
+    if root is not None and not checker.diagnostics:
+        checker.diagnostics.extend(check_dataflow(root, registry))
     diagnostics = sorted(
         dict.fromkeys(checker.diagnostics),
         key=lambda d: (d.location.file, d.location.line, d.location.column, d.message),

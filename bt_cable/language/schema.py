@@ -16,6 +16,14 @@ REFERENCE: dict[str, Any] = {
     "pattern": r"^\s*\$\{[^{}]*\}\s*$",
     "description": "A tree parameter reference: ${name}.",
 }
+DATA_REF: dict[str, Any] = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["from"],
+    "properties": {"from": {"type": "string",
+                            "pattern": r"^[A-Za-z_][A-Za-z0-9_\-]*\.[A-Za-z_][A-Za-z0-9_]*$"}},
+    "description": "Another leaf's output, read when this leaf starts: {from: <id>.<output>}.",
+}
 NODE_REF = {"$ref": "#/definitions/node"}
 _SCALAR = {"type": ["string", "number", "boolean"]}
 _SPECIAL = set(".^$*+?()[]{}|\\/")
@@ -35,7 +43,8 @@ def unit_pattern(param: Param) -> str:
 
 
 def param_schema(param: Param) -> dict[str, Any]:
-    """The schema of one declared parameter (a `${ref}` is always accepted too)."""
+    """The schema of one declared parameter (a `${ref}` and a `{from: id.key}` are always
+    accepted too)."""
     value: dict[str, Any]
     if param.kind is Kind.QUANTITY:
         number: dict[str, Any] = {"type": "number"}
@@ -59,7 +68,8 @@ def param_schema(param: Param) -> dict[str, Any]:
     else:
         options = [{"type": "string"}]
     # Strings take references as they are; other kinds accept "${name}" beside their type.
-    value = dict(options[0]) if param.kind is Kind.STRING else {"anyOf": [*options, REFERENCE]}
+    value = ({"anyOf": [options[0], DATA_REF]} if param.kind is Kind.STRING
+             else {"anyOf": [*options, REFERENCE, DATA_REF]})
     value["description"] = f"{param.doc} ({kind_text(param)}; {', '.join(details(param))})"
     if not param.required:
         value["default"] = param.default
@@ -106,13 +116,22 @@ def _body_schema(node_type: NodeType) -> dict[str, Any]:
 
 
 def _node_schema(node_type: NodeType) -> dict[str, Any]:
-    return {
+    description = f"{node_type.name} ({node_type.category.value}): {node_type.doc}"
+    if node_type.outputs:
+        description += " Outputs: " + "; ".join(
+            f"{o.name} ({o.type_text()}): {o.doc}" for o in node_type.outputs)
+    schema: dict[str, Any] = {
         "type": "object",
-        "description": f"{node_type.name} ({node_type.category.value}): {node_type.doc}",
+        "description": description,
         "properties": {node_type.name: _body_schema(node_type)},
         "required": [node_type.name],
         "additionalProperties": False,
     }
+    if node_type.outputs:  # an annotation (ignored by validators): for tools and editors
+        schema["x-bt-cable-outputs"] = {
+            o.name: {"type": o.kind.value, "unit": o.unit, "choices": list(o.choices),
+                     "description": o.doc} for o in node_type.outputs}
+    return schema
 
 
 def _include_schema() -> dict[str, Any]:
@@ -126,7 +145,8 @@ def _include_schema() -> dict[str, Any]:
             "properties": {
                 "file": {"type": "string", "minLength": 1,
                          "description": "Tree file, relative to this file."},
-                "params": {"type": "object", "additionalProperties": _SCALAR,
+                "params": {"type": "object",
+                           "additionalProperties": {"anyOf": [_SCALAR, DATA_REF]},
                            "description": "Overrides of the included file's params."},
                 "name": {"type": "string", "minLength": 1,
                          "description": "Display name of the included root."},

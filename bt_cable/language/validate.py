@@ -9,6 +9,7 @@ from typing import Any
 
 from bt_cable.errors import Diagnostic, Location, ParameterError
 from bt_cable.language.control_types import ControlNodeType, SlotKind
+from bt_cable.language.dataflow import read_data_ref
 from bt_cable.language.header import FileHeader
 from bt_cable.language.references import (
     Scope,
@@ -22,7 +23,7 @@ from bt_cable.language.references import (
 from bt_cable.language.spec import NodeSpec
 from bt_cable.language.yaml_source import YMapping, YNode, YScalar, YSequence, describe, plain
 from bt_cable.limits import MAX_TREE_DEPTH, MAX_TREE_NODES
-from bt_cable.params import Param
+from bt_cable.params import DataRef, Param
 from bt_cable.registry import Category, NodeType, Registry
 
 RESERVED = ("name", "id")
@@ -102,11 +103,27 @@ class TreeChecker:
         return Resolved(node.value)
 
     def parse_param(
-        self, param: Param, node: YNode, ctx: FileContext, prefix: str
+        self, param: Param, node: YNode, ctx: FileContext, prefix: str,
+        allow_data: bool = True,
     ) -> tuple[bool, Any]:
-        """Resolve and parse one parameter value; report `prefix: problem` on failure."""
-        resolved = self.resolve(node, ctx)
+        """Resolve and parse one parameter value; report `prefix: problem` on failure.
+
+        With `allow_data`, a `{from: id.key}` value (written here, or reached through a
+        `${ref}` to an include parameter) becomes a DataRef, checked once the whole tree
+        is known (bt_cable/language/dataflow.py).
+        """
+        ref = read_data_ref(node, prefix)
+        if isinstance(ref, Diagnostic):
+            self.diagnostics.append(ref)
+            return False, None
+        resolved = Resolved(ref) if ref is not None else self.resolve(node, ctx)
         if resolved is None:
+            return False, None
+        if isinstance(resolved.value, DataRef):
+            if allow_data:
+                return True, resolved.value
+            self.error(node.loc, f"{prefix}: a data reference {resolved.value} cannot be "
+                       "used here (only as a leaf parameter)")
             return False, None
         try:
             return True, param.parse(resolved.value)
@@ -262,7 +279,8 @@ class TreeChecker:
                            f"{type_name}")
             else:
                 params[param.name] = param.default
-        if ok and node_type.check is not None:
+        if ok and node_type.check is not None and not any(
+                isinstance(v, DataRef) for v in params.values()):  # data: checked at start
             try:
                 node_type.check(params)
             except ParameterError as error:
@@ -470,7 +488,8 @@ class TreeChecker:
             self.error(key.loc, f"vary key '{text}': {node_type.name} has no parameter "
                        f"'{param_name}'{hint}")
             return None
-        good, parsed = self.parse_param(declared[param_name], value, ctx, f"vary key '{text}'")
+        good, parsed = self.parse_param(declared[param_name], value, ctx, f"vary key '{text}'",
+                                        allow_data=False)
         return parsed if good else None
 
 

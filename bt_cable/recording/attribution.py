@@ -198,7 +198,7 @@ def _trace(i: int, events: Sequence[TickEvent], tick_events: list[int], info: No
     params = event.params or info.params
     trace = FailureTrace(
         path=info.path, node_type=info.node_type, name=info.name, params=jsonable(params),
-        param_text=info.param_text(params),
+        param_text=info.param_text(params, event.inputs),
         reason=reason, evidence=dict(event.evidence), time=event.time, tick=event.tick,
         interrupted=interrupted,
     )

@@ -121,10 +121,34 @@ class NodeInfo:
             return dict(meta.params)
         return _py_trees_params(self.behaviour)
 
-    def param_text(self, params: dict[str, Any] | None = None) -> list[str]:
-        """Parameters (default: the effective ones now) as "name=value" in display units."""
+    def param_text(self, params: dict[str, Any] | None = None,
+                   inputs: dict[str, dict[str, Any]] | None = None,
+                   long: bool = True) -> list[str]:
+        """Parameters (default: the effective ones now) as "name=value" in display units.
+
+        A parameter read from another leaf's output (`inputs`, as in TickEvent.inputs)
+        says where from: "direction=down (from clutter.across = down, written by
+        AssessClutter at 12.30 s)", or with `long=False` "direction=down (from
+        clutter.across)". One not read yet shows its reference: "direction={from: ...}".
+        """
         values = self.params if params is None else params
-        return [f"{k}={format_value(v, self.declared.get(k))}" for k, v in values.items()]
+        taken = inputs or {}
+        out = []
+        for k, v in values.items():
+            text = f"{k}={format_value(v, self.declared.get(k))}"
+            record = taken.get(k)
+            if record is not None:
+                source = record.get("from", "?")
+                if long:
+                    shown = format_value(record.get("value"), self.declared.get(k))
+                    t = record.get("t")
+                    when = f" at {t:.2f} s" if isinstance(t, float | int) else ""
+                    text += (f" (from {source} = {shown}, written by "
+                             f"{record.get('writer', '?')}{when})")
+                else:
+                    text += f" (from {source})"
+            out.append(text)
+        return out
 
     def ancestors(self) -> Iterator[NodeInfo]:
         """Parent, grandparent, ... up to the root."""

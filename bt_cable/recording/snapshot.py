@@ -40,10 +40,14 @@ class NodeState:
         evidence: Evidence of its last finished activation [SI].
         last_failure: (tick, time [s], reason) of its last FAILURE, or None.
         error: Message of an exception raised inside this node, or None.
+        params: Effective parameters at its last status change [SI], or None.
+        inputs: Parameters read from other leaves' outputs then (see TickEvent.inputs).
+        outputs: What it wrote when it last succeeded.
     """
 
-    __slots__ = ("error", "evidence", "failures", "feedback", "info", "interrupted",
-                 "last_failure", "params", "reason", "status", "successes", "tick", "visits")
+    __slots__ = ("error", "evidence", "failures", "feedback", "info", "inputs",
+                 "interrupted", "last_failure", "outputs", "params", "reason", "status",
+                 "successes", "tick", "visits")
 
     def __init__(self, info: NodeInfo) -> None:
         self.info = info
@@ -59,6 +63,8 @@ class NodeState:
         self.last_failure: tuple[int, float, str] | None = None
         self.error: str | None = None
         self.params: dict[str, Any] | None = None
+        self.inputs: dict[str, dict[str, Any]] = {}
+        self.outputs: dict[str, Any] = {}
 
 
 def _reason_of(behaviour: Any) -> str | None:
@@ -162,6 +168,11 @@ class TickTracker(py_trees.visitors.VisitorBase):
         if info.has_outcome:
             event.measurements = dict(behaviour.measurements)
             event.params = state.params = info.params
+            inputs = getattr(behaviour, "inputs", {})
+            event.inputs = state.inputs = {k: v.to_dict() for k, v in inputs.items()}
+            written = getattr(behaviour, "written", {})
+            if new is _SUCCESS and written:
+                event.outputs = state.outputs = dict(written)
             outcome = behaviour.outcome
             if terminal and outcome is not None:
                 event.reason = str(outcome.reason)
@@ -226,7 +237,8 @@ class TickTracker(py_trees.visitors.VisitorBase):
         return SnapshotNode(
             path=info.path, node_type=info.node_type, category=info.category, name=info.name,
             status=status, visited=visited, params=jsonable(params),
-            param_text=info.param_text(params), feedback=feedback, reason=reason,
+            param_text=info.param_text(params, state.inputs, long=False),
+            outputs=jsonable(state.outputs), feedback=feedback, reason=reason,
             evidence=dict(state.evidence) if state.status is not _RUNNING else {},
             interrupted=state.interrupted, failed_earlier=failed_earlier,
             visits=[s.name for s in state.visits] if visited else [],
@@ -249,7 +261,9 @@ class SnapshotNode:
         visited: Visited in the snapshot's tick; unvisited nodes show their last known
             status, greyed.
         params: Effective parameters [SI].
-        param_text: Parameters as "name=value" in display units.
+        param_text: Parameters as "name=value" in display units ("(from id.key)" after
+            those read from another leaf's output).
+        outputs: What the leaf wrote when it last succeeded [SI].
         feedback: Feedback message.
         reason: Why it finished (failure cause or success summary), or None.
         evidence: Measured values supporting the reason [SI].
@@ -269,6 +283,7 @@ class SnapshotNode:
     visited: bool
     params: dict[str, Any] = field(default_factory=dict)
     param_text: list[str] = field(default_factory=list)
+    outputs: dict[str, Any] = field(default_factory=dict)
     feedback: str = ""
     reason: str | None = None
     evidence: dict[str, float] = field(default_factory=dict)
@@ -290,7 +305,8 @@ class SnapshotNode:
         return {
             "path": self.path, "type": self.node_type, "category": self.category,
             "name": self.name, "status": self.status, "visited": self.visited,
-            "params": self.params, "feedback": self.feedback, "reason": self.reason,
+            "params": self.params, "outputs": self.outputs, "feedback": self.feedback,
+            "reason": self.reason,
             "evidence": jsonable(self.evidence), "interrupted": self.interrupted,
             "failed_earlier": self.failed_earlier, "visits": self.visits,
             "successes": self.successes, "failures": self.failures,

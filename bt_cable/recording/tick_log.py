@@ -30,6 +30,9 @@ class TickEvent:
         evidence: For bt_cable leaves that finished, the outcome's evidence [SI].
         measurements: For bt_cable leaves, the measured values so far [SI].
         params: For bt_cable leaves, the effective parameters [SI].
+        inputs: Parameters the leaf read from another leaf's output, by parameter name:
+            {"from": "clutter.across", "value": ..., "writer": type, "writer_path", "t"}.
+        outputs: For a leaf that succeeded, the outputs it wrote [SI].
     """
 
     tick: int
@@ -44,6 +47,8 @@ class TickEvent:
     evidence: dict[str, float] = field(default_factory=dict)
     measurements: dict[str, float] = field(default_factory=dict)
     params: dict[str, Any] = field(default_factory=dict)
+    inputs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    outputs: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping; empty optional fields are left out."""
@@ -63,6 +68,10 @@ class TickEvent:
             data["measurements"] = _jsonable(self.measurements)
         if self.params:
             data["params"] = _jsonable(self.params)
+        if self.inputs:
+            data["inputs"] = _jsonable(self.inputs)
+        if self.outputs:
+            data["outputs"] = _jsonable(self.outputs)
         return data
 
     @classmethod
@@ -74,6 +83,7 @@ class TickEvent:
             feedback=str(data.get("feedback", "")), interrupted=bool(data.get("interrupted")),
             reason=data.get("reason"), evidence=dict(data.get("evidence", {})),
             measurements=dict(data.get("measurements", {})), params=dict(data.get("params", {})),
+            inputs=dict(data.get("inputs", {})), outputs=dict(data.get("outputs", {})),
         )
 
 

@@ -122,6 +122,7 @@ def add_leaf(registry: Registry, name: str, cls: type[Leaf]) -> None:
     registry.add(NodeType(
         name=name, category=Category.LEAF, doc=(cls.__doc__ or "").strip().splitlines()[0],
         params=cls.PARAMS, min_children=0, max_children=0, factory=cls,
+        outputs=cls.OUTPUTS,
     ))
 
 

@@ -88,13 +88,17 @@ def test_quantity_schema_has_unit_pattern_and_reference(registry: Registry) -> N
     schema = json_schema(registry)
     body = schema["definitions"]["node.Comb"]["properties"]["Comb"]
     length = body["properties"]["length"]
-    number, text, ref = length["anyOf"]
+    number, text, ref, data = length["anyOf"]
     assert number == {"type": "number", "minimum": 0.001, "maximum": 0.5}
     assert text["pattern"].endswith(r"\s*(cm|mm|um|m)?\s*$")
     for value, ok in [("5 cm", True), ("5cm", True), (".5 mm", True), ("1e-3 m", True),
                       ("5 deg", False), ("cm", False)]:
         assert bool(re.match(text["pattern"], value)) is ok, value
     assert re.match(ref["pattern"], "${comb.length}")
+    validator = jsonschema.Draft7Validator(data)
+    assert validator.is_valid({"from": "clutter.start_offset"})
+    assert not validator.is_valid({"from": "clutter"})
+    assert not validator.is_valid({"from": "clutter.x", "scale": 2})
     assert length["default"] == 0.04
     assert "length [m; units: m, cm, mm, um]" in length["description"]
     assert body["required"] == ["direction"]
