@@ -198,6 +198,8 @@ class CameraFrame:
         intrinsics: 3x3 pinhole matrix K [px].
         camera_pose: T_world_camera; the camera looks along its +z, +x right, +y down.
         timestamp: Backend clock time of the capture [s].
+        depth: HxW distance along the optical axis [m] (NaN or 0 where unknown), or None
+            for a camera without depth.
     """
 
     rgb: npt.NDArray[np.uint8]
@@ -206,6 +208,7 @@ class CameraFrame:
     intrinsics: Array
     camera_pose: Pose
     timestamp: float
+    depth: npt.NDArray[np.float32] | None = None
 
 
 class Camera(abc.ABC):

@@ -85,7 +85,8 @@ class SimGripper(Gripper):
 
 
 class SimCamera(Camera):
-    """The wrist camera: RGB plus cable segmentation from MuJoCo's segmentation pass."""
+    """The wrist camera: RGB, depth (a D405 has both) and cable segmentation from MuJoCo's
+    segmentation pass."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, camera: str, *,
                  width: int, height: int, ignore_cable: int | None) -> None:
@@ -96,13 +97,14 @@ class SimCamera(Camera):
 
     def capture(self) -> CameraFrame:
         mujoco.mj_forward(self._model, self._data)
-        frame = self._camera.render(self._data, ignore_cable=self._ignore, rgb=True)
+        frame = self._camera.render(self._data, ignore_cable=self._ignore, rgb=True,
+                                    depth=True)
         assert frame.rgb is not None
         return CameraFrame(rgb=frame.rgb, cable_mask=frame.cable_mask,
                            ignore_mask=frame.ignore_mask,
                            intrinsics=self._camera.intrinsics,
                            camera_pose=self._camera.camera_pose(self._data),
-                           timestamp=float(self._data.time))
+                           timestamp=float(self._data.time), depth=frame.depth)
 
     def close(self) -> None:
         self._camera.close()

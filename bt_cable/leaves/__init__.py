@@ -3,6 +3,7 @@
 Importing this package registers every leaf type in `bt_cable.registry.REGISTRY`.
 """
 
+from bt_cable.leaves.assess import AssessClutter
 from bt_cable.leaves.checks import IsPortClear
 from bt_cable.leaves.chopstick import Comb, Insert, MoveToPort, Rotate, Withdraw
 from bt_cable.leaves.escalate import EscalateToOperator
@@ -19,6 +20,7 @@ from bt_cable.leaves.recover import RecoverArm
 __all__ = [
     "Align",
     "Approach",
+    "AssessClutter",
     "Close",
     "Comb",
     "EscalateToOperator",

@@ -53,12 +53,21 @@ def test_list_nodes(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     for name in ("Comb", "Insert", "retry", "sequence"):
         assert name in out
+    # Outputs are listed with their types, after the parameters of their leaf.
+    assess = out[out.index("  AssessClutter (leaf)"):]
+    across = next(line for line in assess.splitlines() if "-> across" in line)
+    assert "choice (left | right | up | down)" in across and "output" in across
+    assert any("-> start_vertical" in line and "length [m]" in line
+               for line in assess.splitlines())
 
 
 def test_schema_is_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
     assert isinstance(schema, dict) and schema
+    assess = schema["definitions"]["node.AssessClutter"]
+    assert assess["x-bt-cable-outputs"]["open_angle"]["unit"] == "rad"
+    assert "Outputs: occlusion" in assess["description"]
 
 
 def test_check_good_and_bad(trees: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,0 +1,214 @@
+"""AssessClutter: measure the clutter around the port and turn it into primitive parameters.
+
+The measurement is `perception.clutter.assess_clutter` on one camera frame (the sim's
+segmentation and depth, or perception/segmentation.py's mask on hardware). The mapping
+from what was measured to the next primitives' parameters is here, each step with its
+geometric reason (docs/adaptive.md says the same with the numbers):
+
+* **Comb axis**: across the cables, so that the tool crosses them instead of dragging
+  them along (paper IV-B 3). Comb moves along port x or y only, so the axis is the one
+  of the two closer to the cables' normal.
+* **Comb direction**: towards the side of that axis with more free space beyond the
+  region (the cables need somewhere to go); when both sides are about as free (within
+  `free_margin`), towards the side the region's cables already lean to (their centroid:
+  the shorter way out); when they do not lean, down (cables pushed down stay there under
+  their own weight; pushed up, they fall back).
+* **Start offset and length**: the comb starts beyond the farthest cable of the region
+  on the upstream side, by a cable radius plus a prong-tip radius (`start_margin`), so
+  that it carries every one of them, but no farther out than `max_start` (vertical:
+  below the row above's boots; sideways: `max_start_lateral`); it ends on the port axis,
+  so that the Open straddles the port. `comb_min_travel` is the length less a cable
+  radius: held back within a cable radius of the axis, the Open still straddles.
+* **Rotation**: the prongs open along tool x, which before any Rotate lies along port x;
+  the Rotate turns it onto the cables' normal, so that the Open pushes across them
+  (paper IV-B 2).
+* **Opening**: wide enough that each prong ends beyond the region's edge along the
+  opening axis plus a cable diameter: the region's extent at the face is used (the view
+  cone narrows towards the camera, so a cable outside that prism is outside the region
+  at every depth); gap = 2 x crank x sin(angle).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from bt_cable.data import Output
+from bt_cable.errors import BtCableError
+from bt_cable.leaf import Leaf, Status
+from bt_cable.leaves.prongs import MAX_OPENING
+from bt_cable.params import Dimension, Kind, Param
+from bt_cable.perception.clearance import DEFAULT_REGION_HEIGHT, DEFAULT_REGION_WIDTH
+from bt_cable.perception.clutter import (
+    OPPOSITE,
+    SIDES,
+    ClutterAssessment,
+    ClutterGeometry,
+    assess_clutter,
+    wrap_half_turn,
+)
+from bt_cable.registry import register_leaf
+from bt_cable.robots.interface import CameraFrame
+
+DIRECTIONS = ("left", "right", "up", "down")
+#: Smallest Comb the Comb leaf takes [m].
+MIN_COMB = 0.002
+#: Smallest Open the Open leaf takes [rad].
+MIN_OPEN = math.radians(2.0)
+
+
+def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
+    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
+
+
+def _out_length(name: str, doc: str) -> Output:
+    return Output(name, doc, Kind.QUANTITY, Dimension.LENGTH)
+
+
+def choose_direction(a: ClutterAssessment, free_margin: float) -> str:
+    """The comb direction (left/right/up/down) for an assessment (see the module doc)."""
+    vertical = abs(a.cable_angle) <= math.pi / 4  # cables along x: comb along y
+    first, second = ("up", "down") if vertical else ("left", "right")
+    difference = a.free[second] - a.free[first]
+    if abs(difference) > free_margin:
+        return second if difference > 0 else first
+    lean = a.centroid_y if vertical else a.centroid_x
+    if abs(lean) > 1e-3:
+        return second if lean > 0 else first
+    return "down" if vertical else (second if difference >= 0 else first)
+
+
+@register_leaf("AssessClutter")
+class AssessClutter(Leaf):
+    """Measure the clutter around the port in one frame and choose the next comb and open.
+
+    Captures one frame of the wrist camera and measures, in and around the clearance
+    region: the occlusion, the cables' dominant direction (structure tensor of the mask),
+    where the region's cable points are (centroid, reach towards each side), the free
+    space beyond each edge and, with depth, how far the cables are from the face. From
+    these it derives the Comb's direction, start offset and length, the Rotate that turns
+    the prongs' opening across the cables, and the Open angle (reasons in the module doc
+    and docs/adaptive.md). Succeeds on its first tick, writing them all as outputs; fails
+    only when the frame cannot be captured or the region is not in it.
+    """
+
+    PARAMS = (
+        _length("region_width", "clearance region along port x [m]",
+                DEFAULT_REGION_WIDTH, 1e-3, 0.2),
+        _length("region_height", "clearance region along port y [m]",
+                DEFAULT_REGION_HEIGHT, 1e-3, 0.2),
+        _length("surround", "margin around the region in which the cables' direction is "
+                "taken [m]", 0.015, 0.0, 0.1),
+        _length("band", "width of the band beyond each region edge whose free space is "
+                "measured [m]", 0.010, 1e-3, 0.05),
+        _length("layer", "distance before the face where pixels without depth are placed "
+                "(the cable layer) [m]", 0.075, 0.0, 0.3),
+        _length("start_margin", "the comb starts this far beyond the farthest region cable "
+                "(a cable radius plus a prong-tip radius) [m]", 0.003, 0.0, 0.02),
+        _length("max_start", "farthest start above or below the port axis (below the row "
+                "above's boots) [m]", 0.008, MIN_COMB, 0.05),
+        _length("max_start_lateral", "farthest start left or right of the port axis [m]",
+                0.025, MIN_COMB, 0.1),
+        _length("cable_diameter", "the cables' diameter [m]", 0.003, 0.0, 0.02),
+        _length("crank", "chopstick crank: each prong moves crank x sin(angle) sideways [m]",
+                0.025, 1e-3, 0.1),
+        Param("free_margin", "free-space difference below which the sides count as equal",
+              Kind.QUANTITY, Dimension.FRACTION, 0.10, 0.0, 1.0),
+    )
+    OUTPUTS = (
+        Output("occlusion", "cable fraction of the clearance region [1]", Kind.QUANTITY,
+               Dimension.FRACTION),
+        Output("cable_angle", "dominant cable direction in the port plane from port x "
+               "towards y, in (-90, 90] deg [rad]", Kind.QUANTITY, Dimension.ANGLE),
+        Output("coherence", "how dominant that direction is (0 none, 1 all parallel) [1]",
+               Kind.QUANTITY, Dimension.FRACTION),
+        _out_length("centroid_x", "mean port x of the region's cable points [m]"),
+        _out_length("centroid_y", "mean port y (down) of the region's cable points [m]"),
+        Output("free_side", "the freer side of the region along the comb axis",
+               Kind.CHOICE, choices=DIRECTIONS),
+        _out_length("cable_distance", "median distance of the region's cables before the "
+                    "face [m] (NaN without depth)"),
+        Output("across", "comb direction: across the cables, through the region",
+               Kind.CHOICE, choices=DIRECTIONS),
+        _out_length("start_lateral", "MoveToPort lateral offset where the comb starts [m]"),
+        _out_length("start_vertical", "MoveToPort vertical offset where the comb starts [m]"),
+        _out_length("comb_length", "comb travel from the start onto the port axis [m]"),
+        _out_length("comb_min_travel", "travel after which a held-back comb still "
+                    "succeeds [m]"),
+        Output("open_roll", "Rotate angle that turns the opening across the cables [rad]",
+               Kind.QUANTITY, Dimension.ANGLE),
+        Output("open_angle", "Open angle that puts each prong beyond the region [rad]",
+               Kind.QUANTITY, Dimension.ANGLE),
+    )
+
+    def __init__(self, name: str, params: dict[str, object] | None = None) -> None:
+        super().__init__(name, params)
+        self.last_frame: CameraFrame | None = None
+        self.last_assessment: ClutterAssessment | None = None
+
+    def step(self) -> Status:
+        p = self.params
+        try:
+            frame = self.robot.camera.capture()
+        except BtCableError as error:
+            return self.fail(f"AssessClutter: camera capture failed: {error}")
+        self.last_frame = frame
+        geometry = ClutterGeometry(p["region_width"], p["region_height"], p["surround"],
+                                   p["band"], p["layer"])
+        try:
+            a = assess_clutter(frame.cable_mask, frame.ignore_mask, frame.depth,
+                               frame.intrinsics, frame.camera_pose,
+                               self.robot.target_port().pose_world, geometry)
+        except BtCableError as error:
+            return self.fail(f"AssessClutter cannot assess the region: {error}")
+        self.last_assessment = a
+        outputs = plan_from(a, p)
+        self.set_outputs(**outputs)
+        evidence = {"occlusion": a.occlusion, "cable_angle": a.cable_angle,
+                    "coherence": a.coherence, "centroid_x": a.centroid_x,
+                    "centroid_y": a.centroid_y, "region_pixels": float(a.region_pixels),
+                    "cable_pixels": float(a.cable_pixels), "frame_time": frame.timestamp,
+                    **{f"free_{side}": v for side, v in a.free.items()},
+                    **{f"extent_{side}": v for side, v in a.extent.items()}}
+        if math.isfinite(a.cable_distance):
+            evidence.update(cable_distance=a.cable_distance, nearest_cable=a.nearest_cable)
+        return self.succeed(
+            f"occlusion {a.occlusion:.2%}, cables at {math.degrees(a.cable_angle):.0f} deg "
+            f"(coherence {a.coherence:.2f}): comb {outputs['across']} "
+            f"{outputs['comb_length'] * 100:.2g} cm, open "
+            f"{math.degrees(outputs['open_angle']):.0f} deg after rotating "
+            f"{math.degrees(outputs['open_roll']):.0f} deg", **evidence)
+
+
+def plan_from(a: ClutterAssessment, p: dict[str, Any]) -> dict[str, Any]:
+    """The outputs of AssessClutter for an assessment and its parameters [SI]."""
+    across = choose_direction(a, p["free_margin"])
+    vertical = across in ("up", "down")
+    limit = p["max_start"] if vertical else p["max_start_lateral"]
+    upstream = OPPOSITE[across]
+    reach = a.extent[upstream] + p["start_margin"]
+    start = float(np.clip(reach, MIN_COMB, limit))
+    ux, uy = SIDES[upstream]
+    roll = wrap_half_turn(a.cable_angle + math.pi / 2)
+    # The opening axis is the cables' normal; the region's half extent along it at the face.
+    normal = a.cable_angle + math.pi / 2
+    half_extent = min(
+        abs(p["region_width"] / 2 / math.cos(normal)) if abs(math.cos(normal)) > 1e-9
+        else math.inf,
+        abs(p["region_height"] / 2 / math.sin(normal)) if abs(math.sin(normal)) > 1e-9
+        else math.inf)
+    gap = 2 * (half_extent + p["cable_diameter"])
+    opening = math.asin(min(1.0, gap / (2 * p["crank"])))
+    return {
+        "occlusion": a.occlusion, "cable_angle": a.cable_angle, "coherence": a.coherence,
+        "centroid_x": a.centroid_x, "centroid_y": a.centroid_y,
+        "free_side": max(((across, a.free[across]), (upstream, a.free[upstream])),
+                         key=lambda item: item[1])[0],
+        "cable_distance": a.cable_distance, "across": across,
+        "start_lateral": start * ux, "start_vertical": start * uy,
+        "comb_length": start, "comb_min_travel": max(0.0, start - p["cable_diameter"] / 2),
+        "open_roll": roll,
+        "open_angle": float(np.clip(opening, MIN_OPEN, MAX_OPENING)),
+    }
