@@ -121,8 +121,8 @@ def rectangle_mask(pose_world_port: Pose, centre: tuple[float, float], width: fl
 
 
 def back_project(pixels_vu: npt.NDArray[np.int64] | Array, intrinsics: Array,
-                 pose_world_camera: Pose, pose_world_port: Pose, depth: npt.NDArray[np.floating] | None,
-                 layer: float) -> Array:
+                 pose_world_camera: Pose, pose_world_port: Pose,
+                 depth: npt.NDArray[np.floating] | None, layer: float) -> Array:
     """Port-frame points (Nx3) [m] of pixels (N x (row, column); whole pixels with `depth`).
 
     With `depth` (distance along the optical axis [m]), each pixel's own depth; pixels
