@@ -2,10 +2,10 @@ bt_cable: 1
 name: adaptive_declutter
 doc: "Closed-loop decluttering: assess, comb across the cables and open across them, check; re-assess the residual and go again (bounded in attempts and sim time); escalate last"
 params:
-  # Where the tool goes in: as in p4_empty.yaml (docs/fidelity.md, "The policies").
-  aim: 9 cm
+  # The approach: standoff and tilt as in p4_empty.yaml (docs/fidelity.md, "The
+  # policies"); the aim point and the insertion depth come from the measured depth.
   standoff: 7 cm
-  insert.depth: 9.5 cm
+  tilt: 25 deg
   insert.speed: 2 cm/s
   attempts: 3
   budget: 70 s                # sim time for every attempt together (about 17 s each)
@@ -35,12 +35,15 @@ root:
                         id: clutter
                         region_width: "${clearance.width}"
                         region_height: "${clearance.height}"
+                        standoff: "${standoff}"
+                        tilt: "${tilt}"
                     # Every value below comes from the assessment; the reasons are in
                     # bt_cable/leaves/assess.py and docs/adaptive.md.
-                    - MoveToPort: {standoff: "${standoff}", aim_distance: "${aim}",
+                    - MoveToPort: {standoff: "${standoff}", tilt: "${tilt}",
+                                   aim_distance: {from: clutter.aim_distance},
                                    lateral: {from: clutter.start_lateral},
                                    vertical: {from: clutter.start_vertical}}
-                    - Insert: {depth: "${insert.depth}", speed: "${insert.speed}"}
+                    - Insert: {depth: {from: clutter.insert_depth}, speed: "${insert.speed}"}
                     - Comb: {length: {from: clutter.comb_length},
                              direction: {from: clutter.across},
                              min_travel: {from: clutter.comb_min_travel}}

@@ -22,6 +22,14 @@ geometric reason (docs/adaptive.md says the same with the numbers):
 * **Rotation**: the prongs open along tool x, which before any Rotate lies along port x;
   the Rotate turns it onto the cables' normal, so that the Open pushes across them
   (paper IV-B 2).
+* **Where the prongs go in**: the tool comes in tilted (`tilt` about port y), so the
+  prongs cross the port axis at one depth only, the aim point, and are farther from the
+  face left of it and nearer right of it (2.1 cm of depth per cm sideways at 25 deg).
+  The aim point is put at the measured depth of the region's cables (the median
+  distance before the face), so that the prongs meet those cables where they cross the
+  region instead of passing in front of them; without depth, `default_aim`. The tips go
+  `tip_past_aim` beyond the aim point along the tool axis (behind the cables), but stop
+  `tip_min_distance` before the face (Insert's face clearance plus a margin).
 * **Opening**: wide enough that each prong ends beyond the region's edge along the
   opening axis plus a cable diameter: the region's extent at the face is used (the view
   cone narrows towards the camera, so a cable outside that prism is outside the region
@@ -116,6 +124,17 @@ class AssessClutter(Leaf):
                 0.025, 1e-3, 0.1),
         Param("free_margin", "free-space difference below which the sides count as equal",
               Kind.QUANTITY, Dimension.FRACTION, 0.10, 0.0, 1.0),
+        Param("tilt", "the tool's tilt about port y, as MoveToPort's `tilt` [rad]",
+              Kind.QUANTITY, Dimension.ANGLE, math.radians(25.0), math.radians(-60.0),
+              math.radians(60.0)),
+        _length("standoff", "MoveToPort's standoff: tips before the aim point [m]", 0.07,
+                0.0, 0.5),
+        _length("tip_past_aim", "how far the tips go past the aim point along the tool "
+                "axis [m]", 0.025, 0.0, 0.1),
+        _length("tip_min_distance", "nearest the tips come to the face [m] (Insert's "
+                "face_clearance and a margin)", 0.068, 0.0, 0.3),
+        _length("default_aim", "aim point before the face when the frame has no depth "
+                "[m]", 0.09, 0.0, 0.3),
     )
     OUTPUTS = (
         Output("occlusion", "cable fraction of the clearance region [1]", Kind.QUANTITY,
@@ -132,6 +151,10 @@ class AssessClutter(Leaf):
                     "face [m] (NaN without depth)"),
         Output("across", "comb direction: across the cables, through the region",
                Kind.CHOICE, choices=DIRECTIONS),
+        _out_length("aim_distance", "MoveToPort aim point: the cables' depth before the "
+                    "face [m]"),
+        _out_length("insert_depth", "Insert depth that takes the tips past the aim point "
+                    "[m]"),
         _out_length("start_lateral", "MoveToPort lateral offset where the comb starts [m]"),
         _out_length("start_vertical", "MoveToPort vertical offset where the comb starts [m]"),
         _out_length("comb_length", "comb travel from the start onto the port axis [m]"),
@@ -201,7 +224,12 @@ def plan_from(a: ClutterAssessment, p: dict[str, Any]) -> dict[str, Any]:
         else math.inf)
     gap = 2 * (half_extent + p["cable_diameter"])
     opening = math.asin(min(1.0, gap / (2 * p["crank"])))
+    aim = a.cable_distance if math.isfinite(a.cable_distance) else p["default_aim"]
+    aim = max(aim, p["tip_min_distance"])
+    cos_tilt = max(math.cos(p["tilt"]), 1e-6)
+    past = min(p["tip_past_aim"], (aim - p["tip_min_distance"]) / cos_tilt)
     return {
+        "aim_distance": aim, "insert_depth": max(p["standoff"] + past, 0.005),
         "occlusion": a.occlusion, "cable_angle": a.cable_angle, "coherence": a.coherence,
         "centroid_x": a.centroid_x, "centroid_y": a.centroid_y,
         "free_side": max(((across, a.free[across]), (upstream, a.free[upstream])),

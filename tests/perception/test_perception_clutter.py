@@ -153,3 +153,19 @@ def test_a_region_outside_the_image_is_an_error() -> None:
     away = Pose.from_translation([0.5, 0.0, -0.15])
     with pytest.raises(ClutterError):
         assess_clutter(cable_mask(0.0), None, None, K, away, PORT, ClutterGeometry())
+
+
+def test_the_prongs_aim_at_the_cables_depth_and_the_tips_keep_off_the_face() -> None:
+    params = resolve_params(AssessClutter.PARAMS, {})
+    mask = cable_mask(0.0, offset=(0.0, 0.002))
+    depth = np.full((ROWS, COLS), 0.15 - 0.08, dtype=np.float32)  # cables 8 cm out
+    out = plan_from(assess(mask, depth=depth), params)
+    assert out["aim_distance"] == pytest.approx(0.08, abs=1e-6)
+    # 2.5 cm past the aim would put the tips 5.7 cm out; they stop at 6.8 cm.
+    past = (0.08 - 0.068) / math.cos(math.radians(25.0))
+    assert out["insert_depth"] == pytest.approx(0.07 + past, abs=1e-6)
+    # Without depth: the fixed policies' aim (9 cm); their 9.5 cm insertion ends the
+    # tips 6.73 cm out, here they stop at 6.8 cm.
+    flat = plan_from(assess(mask), params)
+    assert flat["aim_distance"] == pytest.approx(0.09)
+    assert flat["insert_depth"] == pytest.approx(0.07 + 0.022 / math.cos(math.radians(25.0)))
