@@ -167,6 +167,7 @@ class _Converter:
         self.diagnostics: list[Diagnostic] = []
         self._constructor = yaml.constructor.SafeConstructor()
         self._nodes = 0
+        self._open: set[int] = set()  # collections being converted: an alias to one recurses
 
     def convert(self, node: yaml.Node) -> YNode:
         self._nodes += 1
@@ -185,6 +186,16 @@ class _Converter:
                 )
                 value = node.value
             return YScalar(value, loc)
+        if id(node) in self._open:
+            raise _BudgetError(node.start_mark, "a YAML alias refers to a value that contains "
+                               "it (a recursive alias)")
+        self._open.add(id(node))
+        try:
+            return self._collection(node, loc)
+        finally:
+            self._open.discard(id(node))
+
+    def _collection(self, node: yaml.Node, loc: Location) -> YNode:
         if isinstance(node, yaml.SequenceNode):
             return YSequence(tuple(self.convert(item) for item in node.value), loc)
         if isinstance(node, yaml.MappingNode):

@@ -87,7 +87,7 @@ def test_sweep_file_is_validated_with_named_keys(tmp_path: Path) -> None:
         sweep_from_mapping({"trees": ["p1_empty"], "port_states": ["occupied"]})
     with pytest.raises(ConfigurationError, match="share the name p1_empty"):
         sweep_from_mapping({"trees": ["p1_empty", "trees/p1_empty.yaml"]})
-    with pytest.raises(ConfigurationError, match=r"not found .*packaged: full_task\.yaml"):
+    with pytest.raises(ConfigurationError, match=r"not found .*packaged: .*full_task\.yaml"):
         sweep_from_mapping({"trees": ["nope"]})
 
 

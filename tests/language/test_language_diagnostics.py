@@ -38,6 +38,8 @@ CASES: list[tuple[str, str, list[str]]] = [
       "document"]),
     ("yaml_tag", "bt_cable: 1\nroot: !!python/object Fail\n",
      ["2:7: unsupported YAML tag '!!python/object' (use plain values)"]),
+    ("yaml_recursive_alias", "bt_cable: 1\nroot: &r [Fail, {a: *r}]\n",
+     ["2:7: a YAML alias refers to a value that contains it (a recursive alias)"]),
     ("missing_version", "root: Fail\n", ["1:1: missing 'bt_cable: 1' (the format version)"]),
     ("unsupported_version", "bt_cable: 2\nroot: Fail\n",
      ["1:11: unsupported bt_cable version 2; this loader reads version 1"]),

@@ -118,7 +118,10 @@ def _cases(sources: list[str], rng: random.Random, nrng: np.random.Generator) ->
         for _ in range(rng.randint(1, 4)):
             data = _structural(data, rng)
         if rng.random() < 0.8:  # JSON is YAML, and json.dumps is fast
-            return json.dumps(data, ensure_ascii=False, indent=rng.choice([None, 1, 2]))
+            try:
+                return json.dumps(data, ensure_ascii=False, indent=rng.choice([None, 1, 2]))
+            except ValueError:  # the mutations made a value contain itself: YAML has aliases
+                pass
         return str(yaml.dump(data, Dumper=_Dumper, allow_unicode=True))
 
     weighted = [(structural, 70), (text_mutation, 24), (lambda: _random_yaml(rng), 5),

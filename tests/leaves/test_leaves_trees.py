@@ -30,6 +30,24 @@ POLICIES = {
 }
 
 
+ADAPTIVE = {
+    "adaptive": ["ViewPort", "ViewPort", "RecoverArm", "AssessClutter", "MoveToPort",
+                 "Insert", "Comb", "Rotate", "Open", "IsPortClear"],
+    "adaptive_declutter": ["RecoverArm", "AssessClutter", "MoveToPort", "Insert", "Comb",
+                           "Rotate", "Open", "IsPortClear"],
+    "adaptive_occupied": ["ViewPort", "ViewPort", "RecoverArm", "AssessClutter",
+                          "MoveToPort", "Insert", "Comb", "Rotate", "Open", "Comb", "Open",
+                          "IsPortClear"],
+}
+
+
+def _sideways_cable() -> np.ndarray:
+    """A mask with one cable running sideways across the middle of the image."""
+    mask = np.zeros((240, 320), dtype=bool)
+    mask[112:124, :] = True
+    return mask
+
+
 def run_tree(name: str, cell: FakeCell, overrides: dict[str, str] | None = None,
              operator: Any = None) -> tuple[Any, list[Leaf]]:
     root = build_tree(load_tree(str(TREES / f"{name}.yaml"), overrides))
@@ -48,7 +66,8 @@ def run_tree(name: str, cell: FakeCell, overrides: dict[str, str] | None = None,
 
 def test_every_tree_file_has_a_test() -> None:
     names = {p.name[:-5] for p in TREES.iterdir() if p.name.endswith(".yaml")}
-    assert names == {*POLICIES, "full_task", "insert_only"}
+    assert names == {*POLICIES, "full_task", "insert_only", *ADAPTIVE,
+                     "full_task_adaptive"}
 
 
 @pytest.mark.parametrize("name", sorted(POLICIES))
@@ -162,3 +181,36 @@ def test_full_task_aborts_when_nobody_helps() -> None:
     failed = [leaf for leaf in leaves if leaf.NODE_TYPE == "EscalateToOperator"]
     assert failed and failed[0].outcome.reason == "operator auto chose abort"
     assert cell.gripper.is_holding()  # never tried to insert into an occluded port
+
+
+@pytest.mark.parametrize("name", sorted(ADAPTIVE))
+def test_adaptive_tree_parts_with_what_it_measured(name: str) -> None:
+    cell = FakeCell()
+    views = 2 if name != "adaptive_declutter" else 0
+    cell.camera.queue = [_sideways_cable()] * (views + 1)  # then clear for IsPortClear
+    root, leaves = run_tree(name, cell)
+    assert root.status == py_trees.common.Status.SUCCESS
+    assert [leaf.NODE_TYPE for leaf in leaves if leaf.NODE_TYPE != "Close"] == ADAPTIVE[name]
+    assess = next(leaf for leaf in leaves if leaf.NODE_TYPE == "AssessClutter")
+    comb = next(leaf for leaf in leaves if leaf.NODE_TYPE == "Comb")
+    rotate = next(leaf for leaf in leaves if leaf.NODE_TYPE == "Rotate")
+    # Sideways cables: combed up or down across them, the opening turned onto port y.
+    assert comb.params["direction"] == assess.written["across"] in ("up", "down")
+    assert comb.inputs["direction"].ref == "clutter.across"
+    assert rotate.params["angle"] == pytest.approx(np.pi / 2, abs=np.radians(3))
+
+
+def test_adaptive_goes_again_on_the_residual_with_a_new_assessment() -> None:
+    cell = FakeCell()
+    residual = np.zeros((240, 320), dtype=bool)
+    residual[:, 150:158] = True  # what is left after the first attempt hangs down
+    # Views, first assessment, the failed check, the second assessment; then clear.
+    cell.camera.queue = [_sideways_cable()] * 4 + [residual]
+    root, leaves = run_tree("adaptive", cell)
+    assert root.status == py_trees.common.Status.SUCCESS
+    assessed = [leaf for leaf in root.iterate() if isinstance(leaf, Leaf)
+                and leaf.NODE_TYPE == "AssessClutter"]
+    comb = next(leaf for leaf in leaves if leaf.NODE_TYPE == "Comb")
+    assert len(assessed) == 1 and assessed[0].written["across"] in ("left", "right")
+    assert comb.params["direction"] == assessed[0].written["across"]  # the second one's
+    assert cell.camera.captures == 6  # views, assess, check, assess again, check
