@@ -61,7 +61,14 @@ def _node(node_type: NodeType) -> list[str]:
         lines += ["| key | type | default, range | meaning |", "|---|---|---|---|"]
         lines += ["| " + " | ".join(_escape(cell) for cell in row) + " |" for row in rows]
         lines.append("")
+    if node_type.outputs:
+        lines += ["Outputs (read by other leaves as `{from: <id>.<output>}`, written when it "
+                  "succeeds):", "", "| output | type | meaning |", "|---|---|---|"]
+        lines += [f"| `{o.name}` | {_escape(o.type_text())} | {_escape(o.doc)} |"
+                  for o in node_type.outputs]
+        lines.append("")
     return lines
+
 
 
 def _escape(text: str) -> str:

@@ -16,7 +16,7 @@ from typing import Any
 from bt_cable.exchange import btcpp
 from bt_cable.language.describe_params import details
 from bt_cable.language.spec import NodeSpec, TreeSpec
-from bt_cable.params import Kind, Param
+from bt_cable.params import DataRef, Kind, Param
 from bt_cable.registry import Category, NodeType, Registry
 
 # Type names as BT.CPP writes them in a TreeNodesModel (demangled C++ types).
@@ -32,7 +32,10 @@ UidOf = Callable[[NodeSpec], int]
 
 
 def port_text(value: Any) -> str:
-    """A parameter value [SI] as an XML attribute: exact floats, lowercase booleans."""
+    """A parameter value [SI] as an XML attribute: exact floats, lowercase booleans, and a
+    value taken from another leaf's output as BT.CPP's blackboard entry `{id.output}`."""
+    if isinstance(value, DataRef):
+        return f"{{{value.text}}}"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -62,6 +65,10 @@ def tree_nodes_model(registry: Registry) -> ET.Element:
                 attrs["default"] = port_text(param.default)
             port = ET.SubElement(entry, "input_port", attrs)
             port.text = _port_description(param)
+        for output in node_type.outputs:
+            port = ET.SubElement(entry, "output_port",
+                                 {"name": output.name, "type": _PORT_TYPES[output.kind]})
+            port.text = output.doc
         # The one-line doc, as BT.CPP writes a manifest's metadata.
         fields = ET.SubElement(entry, "MetadataFields")
         ET.SubElement(fields, "Metadata", {"description": node_type.doc})
@@ -121,6 +128,9 @@ def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None
             attrs["name"] = node.name
         if node.node_id is not None:
             attrs[btcpp.ID_ATTR] = node.node_id
+            # BT.CPP writes an output only where it is remapped to a blackboard entry:
+            # `{id.output}`, the entry a reader's `{from: id.output}` names.
+            attrs.update({o.name: f"{{{node.node_id}.{o.name}}}" for o in node_type.outputs})
         attrs.update(_changed_params(node, node_type))
     else:
         tag, ports = _control(node)

@@ -3,8 +3,11 @@
 What converts: BT.CPP's Sequence / ReactiveSequence, Fallback / ReactiveFallback, Parallel,
 RetryUntilSuccessful, Timeout, Repeat, Inverter, ForceSuccess and ForceFailure; SubTree
 (inlined, without port remapping); and every bt-cable leaf, its ports read as the leaf's
-parameters (a bare number is SI; "9.5 cm" works too). What does not (blackboard
-references, scripts, nodes bt-cable lacks) is an error at the element's line and column.
+parameters (a bare number is SI; "9.5 cm" works too); a leaf's port set to the blackboard
+entry `{id.output}` reads that leaf's output (`{from: id.output}`), and a leaf's output
+port remapped to `{<its id>.<output>}` is how BT.CPP writes it. What does not (other
+blackboard references, scripts, nodes bt-cable lacks) is an error at the element's line
+and column.
 """
 
 from __future__ import annotations
@@ -170,7 +173,7 @@ def _node(element: XmlElement, ctx: _Context) -> dict[str, Any] | str | None:
                                         "bt-cable equivalent")
             ok = False
         elif len(value) >= 3 and value.startswith("{") and value.endswith("}") \
-                and name != btcpp.VARY_ATTR:
+                and name != btcpp.VARY_ATTR and not _is_leaf(tag, ctx):
             ctx.error(element.location, f"<{tag}> {name}=\"{value}\": blackboard references "
                                         "have no bt-cable equivalent (write the value)")
             ok = False
@@ -341,15 +344,41 @@ def _no_other_ports(attrs: dict[str, str], where: Location, tag: str, ctx: _Cont
     return not ports
 
 
+_ENTRY = re.compile(r"\{([A-Za-z_][\w-]*)\.([A-Za-z_]\w*)\}")
+"""A blackboard entry naming a leaf's output: `{clutter.across}`."""
+
+
+def _is_leaf(tag: str, ctx: _Context) -> bool:
+    return tag in ctx.registry and ctx.registry.get(tag).category is Category.LEAF
+
+
 def _leaf(tag: str, element: XmlElement, attrs: dict[str, str],
           ctx: _Context) -> dict[str, Any] | str | None:
     node_type = ctx.registry.get(tag)
     body = _header(attrs, tag)
     declared = {p.name: p for p in node_type.params}
+    outputs = {o.name for o in node_type.outputs}
     ok = True
     for name, text in attrs.items():
         if name.startswith("_"):
             continue  # not a port for BT.CPP either (src/xml_parsing.cpp)
+        if name in outputs:
+            if text != f"{{{body.get('id')}.{name}}}":
+                ctx.error(element.location, f"<{tag}> output '{name}'=\"{text}\": bt-cable "
+                          f"writes it to {{<the leaf's _id>.{name}}} only"
+                          + ("" if "id" in body else " (this leaf has no _id)"))
+                ok = False
+            continue
+        entry = _ENTRY.fullmatch(text) if name in declared else None
+        if entry is not None:
+            body[name] = {"from": f"{entry.group(1)}.{entry.group(2)}"}
+            continue
+        if text.startswith("{") and text.endswith("}") and len(text) >= 3:
+            ctx.error(element.location, f"<{tag}> {name}=\"{text}\": blackboard references "
+                                        "other than {<leaf id>.<output>} have no bt-cable "
+                                        "equivalent (write the value)")
+            ok = False
+            continue
         param = declared.get(name)
         if param is None:
             ctx.error(element.location, f"<{tag}> has no parameter '{name}'"

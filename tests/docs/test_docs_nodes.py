@@ -22,3 +22,5 @@ def test_every_node_type_and_parameter_is_listed() -> None:
         assert f"### {node_type.name}\n" in text
         for param in node_type.params:
             assert f"| `{param.name}` |" in text
+        for output in node_type.outputs:
+            assert f"| `{output.name}` |" in text

@@ -40,6 +40,25 @@ def test_yaml_to_xml_to_yaml_gives_the_same_tree(tree: Path, tmp_path: Path) -> 
     assert (after.name, after.doc, after.autonomy) == (before.name, before.doc, before.autonomy)
 
 
+def test_data_between_leaves_is_a_blackboard_entry_both_ways(tmp_path: Path) -> None:
+    adaptive = next(t for t in TREES if t.stem == "adaptive_declutter")
+    root = ET.parse(export(adaptive, tmp_path / "a.xml")).getroot()
+    assess = next(root.iter("AssessClutter"))
+    comb = next(root.iter("Comb"))
+    entry = "{" + str(assess.get("_id")) + ".across}"
+    # The writer remaps its outputs to `{id.output}`, the reader's port names that entry.
+    assert assess.get("across") == entry
+    assert comb.get("direction") == entry
+    model = next(m for m in root.iter("Action") if m.get("ID") == "AssessClutter")
+    assert "across" in [p.get("name") for p in model.iter("output_port")]
+    # An output remapped elsewhere is refused where it is written.
+    text = (tmp_path / "a.xml").read_text().replace(
+        f'across="{entry}"', 'across="{elsewhere}"', 1)
+    (tmp_path / "b.xml").write_text(text)
+    assert main(["--import-xml", str(tmp_path / "b.xml"), "--out",
+                 str(tmp_path / "b.yaml")]) == 2
+
+
 def test_an_include_becomes_a_subtree_and_comes_back_as_a_file(tmp_path: Path) -> None:
     full = next(t for t in TREES if t.stem == "full_task")
     root = ET.parse(export(full, tmp_path / "full.xml")).getroot()
@@ -121,8 +140,8 @@ def test_what_bt_cable_cannot_express_is_refused_where_it_is_written(
     assert main(["--import-xml", str(xml), "--out", str(tmp_path / "bad.yaml")]) == 2
     err = capsys.readouterr().err
     expected = [
-        f"{xml}:4:7: <Insert> depth=\"{{depth}}\": blackboard references have no bt-cable "
-        "equivalent (write the value)",
+        f"{xml}:4:7: <Insert> depth=\"{{depth}}\": blackboard references other than "
+        "{<leaf id>.<output>} have no bt-cable equivalent (write the value)",
         f"{xml}:5:7: unknown node type <Cmob>; did you mean 'Comb'?",
         f"{xml}:6:7: <Insert> has no parameter 'depht'; did you mean 'depth'?",
         f"{xml}:7:7: parameter 'depth' of Insert: unit 'deg' is an angle, expected a length",
