@@ -3,24 +3,31 @@
 from __future__ import annotations
 
 import importlib
+import logging
 import os
+import shutil
 import socket
 import time
 import traceback
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 from bt_cable.backends import BackendOptions, SettledScene, create_backend_from, settle_scene
 from bt_cable.errors import BackendError, ConfigurationError
 from bt_cable.eval.density import density_grid
 from bt_cable.eval.record import TrialKey, TrialRecord
-from bt_cable.eval.sweep import SceneGroup, TreeTask
+from bt_cable.eval.sweep import SceneGroup, TreeTask, trial_run_folder
 from bt_cable.language.builder import build_tree
+from bt_cable.logs import configure_from_environment
+from bt_cable.recording.run_folder import RunFolder
 from bt_cable.robots.interface import ClearanceMeasurement, ClearanceProbe
 from bt_cable.trial import ClearanceSettings, run_trial
 
 #: The backend sweeps run on (through `bt_cable.backends`, never importing it directly).
 SWEEP_BACKEND = "sim"
+
+log = logging.getLogger(__name__)
 
 
 class SceneCache:
@@ -94,6 +101,7 @@ def run_scene_group(group: SceneGroup) -> Iterator[TrialRecord]:
     record with outcome "error" carrying the traceback, and the next tree runs.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
+    configure_from_environment("bt-eval worker")
     scene = SceneCache(group)
     function: TrialFunction | None = None
     setup_error: BaseException | None = None
@@ -104,12 +112,16 @@ def run_scene_group(group: SceneGroup) -> Iterator[TrialRecord]:
     for tree in group.trees:
         key = group.key(tree)
         start = time.perf_counter()
+        log.info("trial %s: started", key)
         try:
             if function is None:
                 raise setup_error or ConfigurationError("no trial function")
             record = function(scene, tree, group)
         except Exception as exc:
+            log.warning("trial %s raised %s: %s", key, type(exc).__name__, exc)
             record = error_record(key, tree, exc, traceback.format_exc())
+        log.info("trial %s: %s after %.1f s wall", key, record.outcome,
+                 time.perf_counter() - start)
         yield record.with_timing(wall_time=time.perf_counter() - start,
                                  settle_wall_time=scene.settle_wall_time, worker=worker_id())
 
@@ -145,9 +157,10 @@ def simulate_trial(scene: SceneCache, tree: TreeTask, group: SceneGroup) -> Tria
         return measurement
 
     cell.measure_clearance = recording_measure  # type: ignore[method-assign]
+    folder, recorder = _kept_run(group, tree)
     try:
-        result = run_trial(root, cell, folder=None, tick_rate_hz=settings.tick_rate_hz,
-                           budget_s=settings.budget_s,
+        result = run_trial(root, cell, folder=folder, recorder=recorder,
+                           tick_rate_hz=settings.tick_rate_hz, budget_s=settings.budget_s,
                            clearance=ClearanceSettings(settings.region_width,
                                                        settings.region_height,
                                                        settings.threshold))
@@ -155,6 +168,22 @@ def simulate_trial(scene: SceneCache, tree: TreeTask, group: SceneGroup) -> Tria
         cell.close()
     return record_from_result(group.key(tree), tree, result.to_dict(), measurements,
                               settings.grid_cols, settings.grid_rows)
+
+
+def _kept_run(group: SceneGroup, tree: TreeTask) -> tuple[Path | None, Any]:
+    """The run folder and its recorder when the sweep keeps runs (`--keep-runs`), else
+    (None, None). A folder left by an earlier attempt of this trial (an error being run
+    again) is replaced: the store holds no record of it."""
+    if group.runs_dir is None:
+        return None, None
+    key = group.key(tree)
+    path = trial_run_folder(Path(group.runs_dir), key)
+    if path.exists():
+        shutil.rmtree(path)
+    metadata = {"tree_name": tree.spec.name, "tree_file": tree.spec.file, "seed": key.seed,
+                "sweep": key.sweep, "port_state": key.port_state, "env_class": key.env_class,
+                "preset": key.preset, "backend": "sim"}
+    return path, RunFolder(path, snapshots="end", metadata=metadata, title=tree.spec.name)
 
 
 def record_from_result(key: TrialKey, tree: TreeTask, result: dict[str, Any],

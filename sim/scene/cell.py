@@ -156,7 +156,7 @@ class SceneConfig:
         """
         if self.preset not in PRESETS:
             raise SceneConfigError(
-                f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+                f"unknown scene preset {self.preset!r} (presets: {', '.join(PRESETS)})")
         try:
             env = EnvClass.parse(self.env_class)
             port_position(self.target_port)
@@ -431,7 +431,7 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
         grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base,
                                 GRIPPER_PARK_QPOS)
         camera = grip_tool.camera
-    world += [cable_xml(r, cfg.physics) for r in routes]
+    world += [cable_xml(r, cfg.physics, edge_timeconst=2.0 * cfg.timestep) for r in routes]
 
     def section(tag: str, items: list[str]) -> str:
         body = "\n".join(s for s in items if s)

@@ -2,12 +2,14 @@
 
 Layers, top to bottom; a module imports only from its own layer and the layers below:
 
-    entry     bt_cable.cli, bt_cable.view
+    entry     bt_cable.cli, bt_cable.view, bt_cable.exchange (BT.CPP XML, Groot2),
+              bt_cable.reference (docs/nodes.md)
     studies   bt_cable.eval, bt_cable.sim.fidelity
     backends  bt_cable.sim, bt_cable.robots.hardware
     core      the tree language, nodes, leaves, runner, recording, trial, backends table
     robot     bt_cable.robots (interface, kinematics, IK), bt_cable.perception
-    base      errors, limits, params (units), yaml_source, task (vocabulary), robots.pose
+    base      errors, limits, params (units), data (leaf outputs), logs, yaml_source,
+              task (vocabulary), robots.pose
 
 Besides: a backend is imported by nothing outside itself (everyone reaches it by name
 through `bt_cable.backends`), no module imports in a circle, an import written inside
@@ -29,7 +31,7 @@ import bt_cable
 #: (layer, module prefixes); a module belongs to its longest matching prefix, "=name"
 #: matches that module only (a package's __init__ without its submodules).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("entry", ("bt_cable.cli", "bt_cable.view")),
+    ("entry", ("bt_cable.cli", "bt_cable.view", "bt_cable.exchange", "bt_cable.reference")),
     ("studies", ("bt_cable.eval", "bt_cable.sim.fidelity")),
     ("backends", ("bt_cable.sim", "bt_cable.robots.hardware")),
     ("core", ("bt_cable.language", "bt_cable.nodes", "bt_cable.leaves", "bt_cable.leaf",
@@ -38,6 +40,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "bt_cable.registry", "bt_cable.control_types", "bt_cable.node_meta")),
     ("robot", ("bt_cable.robots", "bt_cable.perception")),
     ("base", ("=bt_cable", "bt_cable.errors", "bt_cable.limits", "bt_cable.params",
+              "bt_cable.data", "bt_cable.logs",
               "bt_cable.yaml_source", "bt_cable.task", "=bt_cable.robots",
               "bt_cable.robots.pose", "bt_cable.trees")),
 )
