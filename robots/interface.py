@@ -15,13 +15,16 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from bt_cable.errors import RecoveryError
 from bt_cable.robots.pose import Pose
+
+if TYPE_CHECKING:
+    from bt_cable.robots.collision import PredictedCollision
 
 Array = npt.NDArray[np.float64]
 
@@ -284,6 +287,15 @@ class Cell(abc.ABC):
     @abc.abstractmethod
     def health(self) -> Fault | None:
         """A cell-level fault that ends the run (diverged physics, lost link), or None."""
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """Check a free-space move of `arm` to `target_world` against the cell, moving nothing.
+
+        Returns the first predicted collision of its path (which part, with what, where),
+        or None when it is clear; a cell without collision geometry returns None.
+        """
+        return None
 
     @abc.abstractmethod
     def safe_stop(self) -> None:

@@ -14,7 +14,9 @@ import numpy.typing as npt
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
 from bt_cable.perception.clearance import clearance_region_mask, occlusion_fraction
+from bt_cable.robots.collision import PredictedCollision
 from bt_cable.robots.interface import (
+    Arm,
     CameraFrame,
     Cell,
     ClearanceMeasurement,
@@ -24,6 +26,7 @@ from bt_cable.robots.interface import (
 )
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.arm import SimArm
+from bt_cable.sim.collision_geometry import SimMoveChecker
 from bt_cable.sim.devices import SimCamera, SimChopstick, SimClock, SimGripper
 from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scene, settle
 from bt_cable.sim.scene.switch import XCVR_HEIGHT
@@ -64,6 +67,9 @@ class SimSettings:
             `bt_cable.sim.scene.cables.CABLE_KINDS`).
         edge_length: Rod edge length away from the port [m]; None: the preset's.
         port_edge_length: Rod edge length near the port's axis [m]; None: the preset's.
+        collision_margin: Least distance a joint-space move must keep from the cell at
+            its fastest [m] (`Cell.check_free_move`, `bt_cable.robots.collision`); a
+            negative value turns the check off.
     """
 
     settle_time: float = 1.5
@@ -77,6 +83,7 @@ class SimSettings:
     cable_kind: str = "fibre"
     edge_length: float | None = None
     port_edge_length: float | None = None
+    collision_margin: float = 0.01
 
     @staticmethod
     def from_extra(extra: dict[str, Any]) -> SimSettings:
@@ -149,6 +156,7 @@ class SimCell(Cell, ClearanceProbe):
     gripper: SimGripper
     camera: SimCamera
     scene_report: SceneReport | None = None
+    _move_checker: SimMoveChecker | None = None
 
     def __init__(self, spec: SceneSpec, model: mujoco.MjModel, data: mujoco.MjData,
                  rng: np.random.Generator, settings: SimSettings) -> None:
@@ -233,6 +241,15 @@ class SimCell(Cell, ClearanceProbe):
 
     def health(self) -> Fault | None:
         return self._fault
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """Check the move against the scene's geometry (`bt_cable.sim.collision_geometry`)."""
+        if self.settings.collision_margin < 0.0:
+            return None
+        if self._move_checker is None:
+            self._move_checker = SimMoveChecker(self, self.settings.collision_margin)
+        return self._move_checker.check(arm, target_world, joint_space=joint_space)
 
     def safe_stop(self) -> None:
         for arm in (self.chopstick_arm, self.gripper_arm):

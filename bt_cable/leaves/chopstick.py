@@ -267,6 +267,7 @@ class Withdraw(ToolMotionLeaf):
     """Pull the chopstick back along the tool axis (-z) by `distance`."""
 
     ARM = "chopstick_arm"
+    FREE_SPACE = True  # a retreat: checked against the cell, as every free move
     PARAMS = (
         _length("distance", "retreat along the tool -z [m]", 0.12, 0.005, 0.4),
         _speed(0.03),

@@ -95,6 +95,7 @@ class RetractGripper(ToolMotionLeaf):
     """Pull the gripper arm back along its tool axis (-z) by `distance`."""
 
     ARM = "gripper_arm"
+    FREE_SPACE = True  # a retreat: checked against the cell, as every free move
     PARAMS = (
         _length("distance", "retreat along the tool -z [m]", 0.08, 0.005, 0.4),
         _speed(0.03, hi=0.1),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -59,6 +60,9 @@ class ToolMotionLeaf(Leaf):
     ARM: ClassVar[str] = "chopstick_arm"
     #: Progress is an angle [rad] (else a length [m]).
     ANGULAR: ClassVar[bool] = False
+    #: A move through free space: checked against the cell before it starts (refused,
+    #: nothing moving, when its path would come too close to anything).
+    FREE_SPACE: ClassVar[bool] = False
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:
         super().__init__(name, params)
@@ -104,6 +108,10 @@ class ToolMotionLeaf(Leaf):
         plan = self.plan(self._start_pose)
         if plan is None:
             return
+        if self.FREE_SPACE:
+            plan = self._clear_plan(arm, plan)
+            if plan is None:
+                return
         self._plan = plan
         distance, angle = self._start_pose.error_to(plan.target)
         self._time_limit = time_limit(max(duration(distance, plan.linear_speed),
@@ -113,6 +121,23 @@ class ToolMotionLeaf(Leaf):
         self._stall = StallMonitor(now, 0.0, plan.min_progress)
         move = arm.move_tool_joint_space if plan.joint_space else arm.move_tool
         move(plan.target, linear_speed=plan.linear_speed, angular_speed=plan.angular_speed)
+
+    def _clear_plan(self, arm: Arm, plan: MotionPlan) -> MotionPlan | None:
+        """The plan if the cell finds its path clear; else a straight line instead of a
+        refused joint-space path, if that is clear; else None after failing with where
+        the path would collide."""
+        collision = self.robot.check_free_move(arm, plan.target, joint_space=plan.joint_space)
+        if collision is None:
+            return plan
+        reason = f"{self.NODE_TYPE}: {collision.reason}"
+        if plan.joint_space:
+            line = self.robot.check_free_move(arm, plan.target, joint_space=False)
+            if line is None:
+                self.measure(joint_space_refused=1.0)
+                return dataclasses.replace(plan, joint_space=False)
+            reason += f"; {line.reason.split(': ', 1)[1]}"
+        self.fail(reason, **collision.evidence())
+        return None
 
     def step(self) -> Status:
         assert self._plan is not None and self._stall is not None  # set by start()
@@ -182,6 +207,7 @@ class PoseTargetLeaf(ToolMotionLeaf):
     """
 
     JOINT_SPACE: ClassVar[bool] = False
+    FREE_SPACE = True
 
     def target_pose(self) -> Pose | None:
         raise NotImplementedError

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
 from bt_cable.perception.segmentation import CableSegmenter, SegmentationCalibration
+from bt_cable.robots.collision import PredictedCollision
 from bt_cable.robots.hardware.config import (
     CellConfig,
     load_cell_config,
@@ -25,11 +26,13 @@ from bt_cable.robots.hardware.config import (
     port_pose_world,
 )
 from bt_cable.robots.hardware.dynamixel_hinge import DynamixelHinge
+from bt_cable.robots.hardware.move_check import HardwareMoveChecker
 from bt_cable.robots.hardware.realsense import RealSenseCamera
 from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig
 from bt_cable.robots.interface import Arm, Cell, Clock, Fault, PortInfo
+from bt_cable.robots.pose import Pose
 
 log = logging.getLogger(__name__)
 
@@ -134,9 +137,18 @@ class HardwareCell(Cell):
             log.warning("occupied target port: its own cable is %s", OWN_CABLE_COUNTED)
         self._fault: Fault | None = None
         self._closed = False
+        self._move_checker: HardwareMoveChecker | None = None
 
     def target_port(self) -> PortInfo:
         return self._port
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """Check the move on the configured cell's geometry (`move_check`)."""
+        if self._move_checker is None:
+            self._move_checker = HardwareMoveChecker(self.config)
+        return self._move_checker.check((self.chopstick_arm, self.gripper_arm), arm,
+                                        target_world, joint_space=joint_space)
 
     def advance(self, dt: float) -> None:
         """Sleep until the next tick, `dt` [s] after the previous one's deadline.

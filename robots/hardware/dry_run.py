@@ -19,9 +19,11 @@ import numpy as np
 
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
+from bt_cable.robots.collision import PredictedCollision
 from bt_cable.robots.hardware.config import CellConfig, port_pose_world
 from bt_cable.robots.hardware.safety import EnvelopeGuardedArm
 from bt_cable.robots.interface import (
+    Arm,
     Cell,
     ChopstickTool,
     ClearanceMeasurement,
@@ -30,6 +32,7 @@ from bt_cable.robots.interface import (
     Gripper,
     PortInfo,
 )
+from bt_cable.robots.pose import Pose
 
 #: Yaw of both arm bases in the sim (their x axis points away from the switch) [rad].
 SIM_BASE_YAW = np.pi
@@ -175,6 +178,17 @@ class DryRunCell(Cell, ClearanceProbe):
     def advance(self, dt: float) -> None:
         self._harvest()
         self.sim.advance(dt)
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """The sim's check on the configured geometry; a refusal is also a violation."""
+        collision: PredictedCollision | None = self.sim.check_free_move(
+            arm, target_world, joint_space=joint_space)
+        if collision is not None:
+            label = "chopstick arm" if arm is self.chopstick_arm else "gripper arm"
+            self._log.items.append(Violation(self.clock.now(), label, "collision",
+                                             collision.reason))
+        return collision
 
     def health(self) -> Fault | None:
         fault: Fault | None = self.sim.health()
