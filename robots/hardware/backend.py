@@ -109,6 +109,8 @@ class HardwareCell(Cell):
         clock: The wall clock they share.
         port_state: "empty" or "occupied" (overrides the configuration's).
         sleep: Sleep function of `advance` (tests may pass their own).
+        move_checker: The free-move check on the configured geometry (built at the first
+            free move if None; `connect_cell` builds it while connecting).
     """
 
     gripper: RobotiqGripper
@@ -117,7 +119,8 @@ class HardwareCell(Cell):
 
     def __init__(self, config: CellConfig, devices: Devices, clock: Clock, *,
                  port_state: str | None = None,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 move_checker: HardwareMoveChecker | None = None) -> None:
         self.config = config
         self.devices = devices
         self.clock = clock
@@ -137,7 +140,7 @@ class HardwareCell(Cell):
             log.warning("occupied target port: its own cable is %s", OWN_CABLE_COUNTED)
         self._fault: Fault | None = None
         self._closed = False
-        self._move_checker: HardwareMoveChecker | None = None
+        self._move_checker = move_checker
 
     def target_port(self) -> PortInfo:
         return self._port
@@ -278,6 +281,8 @@ def connect_cell(config: CellConfig, *, arm_factory: ArmFactory | None = None,
                                  realsense=realsense)
         camera.start()
         opened["camera"] = camera
+        step = "collision geometry"
+        move_checker = HardwareMoveChecker(config)
     except BtCableError as exc:
         _close_all(opened)
         raise BackendError(f"hardware backend: {step}: {exc}") from exc
@@ -286,7 +291,8 @@ def connect_cell(config: CellConfig, *, arm_factory: ArmFactory | None = None,
         raise BackendError(f"hardware backend: {step}: {type(exc).__name__}: {exc}") from exc
     devices = Devices(chopstick_arm=opened["chopstick_arm"], gripper_arm=opened["gripper_arm"],
                       gripper=gripper, chopstick=hinge, camera=camera)
-    return HardwareCell(config, devices, clock, port_state=port_state)
+    return HardwareCell(config, devices, clock, port_state=port_state,
+                        move_checker=move_checker)
 
 
 def cell_config_path(options: BackendOptions) -> str:

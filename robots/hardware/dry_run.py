@@ -146,6 +146,7 @@ class DryRunCell(Cell, ClearanceProbe):
         self.notes = list(notes)
         self._log = _Log()
         self._seen: dict[str, int] = {}
+        self._last_refusal: tuple[str, tuple[float, ...]] | None = None
         self.chopstick_arm: EnvelopeGuardedArm
         self.gripper_arm: EnvelopeGuardedArm
         self.clock = sim.clock
@@ -184,8 +185,17 @@ class DryRunCell(Cell, ClearanceProbe):
         """The sim's check on the configured geometry; a refusal is also a violation."""
         collision: PredictedCollision | None = self.sim.check_free_move(
             arm, target_world, joint_space=joint_space)
-        if collision is not None:
-            label = "chopstick arm" if arm is self.chopstick_arm else "gripper arm"
+        if collision is None:
+            return None
+        # A leaf takes a straight line where a joint-space path is refused: the real cell
+        # would refuse the move only when neither is clear (logged once per target).
+        if joint_space and self.sim.check_free_move(arm, target_world,
+                                                    joint_space=False) is None:
+            return collision
+        label = "chopstick arm" if arm is self.chopstick_arm else "gripper arm"
+        key = (label, tuple(float(v) for v in np.round(target_world.matrix().ravel(), 6)))
+        if key != self._last_refusal:
+            self._last_refusal = key
             self._log.items.append(Violation(self.clock.now(), label, "collision",
                                              collision.reason))
         return collision

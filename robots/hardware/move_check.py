@@ -13,6 +13,7 @@ one small MuJoCo model (about a second), once per cell.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -34,18 +35,22 @@ def configured_cell_geometry(config: CellConfig) -> CellGeometry:
     import mujoco
 
     from bt_cable.sim.collision_geometry import cell_geometry
-    from bt_cable.sim.scene.cell import SceneConfig, build, generate_scene
+    from bt_cable.sim.scene.cell import SceneConfig, generate_scene
     from bt_cable.sim.scene.switch import N_PORTS
 
     chop, grip = config.arms()
     task = config.task
-    scene = SceneConfig(preset="small", n_cables=N_PORTS - 1, port_state="empty",
+    scene = SceneConfig(preset="small", n_cables=N_PORTS - 1, edge_length=0.1,
+                        port_edge_length=0.1, port_state="empty",
                         target_port=task.target_port,
-                        switch_face_center=_xyz(Pose.from_translation(task.switch_face_center)),
+                        switch_face_center=_triple(task.switch_face_center),
                         chopstick_base=_xyz(chop.arm.base_pose_world),
                         gripper_base=_xyz(grip.arm.base_pose_world))
     spec = generate_scene(scene, np.random.default_rng(0))
-    model, data = build(spec)
+    # Shapes only: compiled as it is (no cable rest shapes, no settling); the tools'
+    # joints stand at zero (prongs closed).
+    model = mujoco.MjModel.from_xml_string(spec.xml)
+    data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     assert spec.chopstick is not None and spec.gripper is not None  # with_arms
     sim = cell_geometry(model, data, (spec.chopstick, spec.gripper))
@@ -58,9 +63,12 @@ def configured_cell_geometry(config: CellConfig) -> CellGeometry:
     return CellGeometry(obstacles, arms)
 
 
+def _triple(v: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 def _xyz(pose: Pose) -> tuple[float, float, float]:
-    t = pose.translation
-    return float(t[0]), float(t[1]), float(t[2])
+    return _triple(pose.translation)
 
 
 def _is_target_plug(obstacle: Obstacle, target_port: int) -> bool:
