@@ -17,9 +17,10 @@ midway, and `settled_margin` at its ends, in between in proportion to its speed 
 sim the servos lag up to 0.004 rad, about 4 mm at the tool, midway through a 5 s swing,
 and nothing once arrived). A straight-line move is slow and tracked in closed loop at
 every physics step (lag about speed x timestep / IK gain, 0.6 mm at 3 cm/s): it keeps
-`settled_margin`. A pair already closer than that at the start (a tool leaving the
-cables, a gripper near the port) may not come closer than it started; one already
-touching may not go deeper than `CONTACT_TOLERANCE`. The path is sampled so that no
+`settled_margin`, small enough for a module staged 2.5 mm off a bottom-row port's axis
+(2 mm from the row above's modules). A pair already closer than that at the start (a
+tool leaving the cables, a gripper near the port) may not come closer than it started;
+one already touching may not go deeper than `CONTACT_TOLERANCE`. The path is sampled so that no
 point of the arm moves more than `step` [m] between samples (measured on a coarse
 sampling, then refined).
 """
@@ -45,7 +46,7 @@ Array = npt.NDArray[np.float64]
 #: Least distance [m] a joint-space move keeps from the cell at its fastest.
 DEFAULT_MARGIN = 0.01
 #: Least distance [m] a move keeps at rest (its ends; all of a straight-line move).
-DEFAULT_SETTLED_MARGIN = 0.002
+DEFAULT_SETTLED_MARGIN = 0.001
 #: Largest displacement [m] of any point of the arm between two path samples.
 DEFAULT_STEP = 0.02
 #: Coarse samples of a joint path are `COARSE_FACTOR * step` of the travel bound apart.

@@ -106,10 +106,10 @@ def test_an_arm_ignores_its_own_base_but_the_other_arm_does_not(
 
 def test_a_move_that_starts_close_may_leave_but_not_come_closer(
         probe: CollisionChecker) -> None:
-    # The cube 1.5 mm beyond the ball's surface, along the tool axis (below the settled
-    # margin of 2 mm).
+    # The cube 0.5 mm beyond the ball's surface, along the tool axis (below the settled
+    # margin of 1 mm).
     pose = probe.tool_pose("a", Q0).translated_local([0.0, 0.0, -0.1])
-    centre = pose.apply(np.array([0.0, 0.0, BALL + 0.0015 + WALL]))
+    centre = pose.apply(np.array([0.0, 0.0, BALL + 0.0005 + WALL]))
     cube = Obstacle("wall", Shape("box", (WALL, WALL, WALL)), Pose(pose.rotation, centre))
     checker = CollisionChecker(CellGeometry((cube,), (_arm("a"),)))
     backwards = checker.tool_pose("a", Q0).translated_local([0.0, 0.0, -0.05])
@@ -117,7 +117,7 @@ def test_a_move_that_starts_close_may_leave_but_not_come_closer(
     assert checker.check_line_move("a", Q0, backwards, {}) is None
     hit = checker.check_line_move("a", Q0, forwards, {})
     assert hit is not None and hit.move == "straight-line" and hit.part == "ball"
-    assert hit.threshold == pytest.approx(0.0015 - 0.001, abs=1e-4)  # no closer than it was
+    assert hit.threshold == pytest.approx(0.0005 - 0.001, abs=1e-4)  # no closer than it was
 
 
 def test_a_straight_line_is_checked_along_the_line(probe: CollisionChecker) -> None:
@@ -127,8 +127,8 @@ def test_a_straight_line_is_checked_along_the_line(probe: CollisionChecker) -> N
     checker = CollisionChecker(CellGeometry((_wall_at(middle),), (_arm("a"),)))
     hit = checker.check_line_move("a", Q0, target, {})
     assert hit is not None and hit.part == "ball"
-    # It reaches the 2 mm margin WALL + BALL + 2 mm before the middle of the 20 cm line.
-    assert hit.fraction == pytest.approx(0.5 - (WALL + BALL + 0.002) / 0.2, abs=0.03)
+    # It reaches the 1 mm margin WALL + BALL + 1 mm before the middle of the 20 cm line.
+    assert hit.fraction == pytest.approx(0.5 - (WALL + BALL + 0.001) / 0.2, abs=0.03)
     assert checker.check_joint_path("a", Q0, Q0, {}) is None  # no motion, nothing to hit
 
 

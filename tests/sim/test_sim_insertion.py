@@ -193,8 +193,12 @@ def _bt_run(tmp_path: Path, *args: str) -> tuple[int, dict[str, Any]]:
 
 @pytest.mark.xfail(strict=True, reason=(
     "known: at the bottom-row target port the gripper arm's wrist meets the chopstick "
-    "arm's wrist on its way onto the port axis after P4 (MoveOntoAxis stalls); the two "
-    "arms' approach has not been re-planned for a bottom-row port (docs/results.md)"))
+    "arm's wrist on its way onto the port axis after P4: the collision check refuses "
+    "MoveOntoAxis (grip wrist_2_link would pass chop wrist_1_link at 32 % of the line, "
+    "0.5 mm, at x 0.34 y 0.03 z 0.24 m); on seed 0 P4 and P3 also leave the port "
+    "occluded, and the retries' chopstick moves pass 2-3 mm from the gripper arm's "
+    "camera housing (refused; unchecked, they touch it). The two arms' approach has not "
+    "been re-planned for a bottom-row port (docs/results.md)"))
 def test_full_task_inserts_on_the_small_preset(tmp_path: Path,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     code, record = _bt_run(tmp_path)
