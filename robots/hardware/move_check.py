@@ -22,7 +22,6 @@ from bt_cable.robots.collision import (
     ArmGeometry,
     CellGeometry,
     CollisionChecker,
-    Obstacle,
     PredictedCollision,
 )
 from bt_cable.robots.hardware.config import CellConfig
@@ -54,12 +53,14 @@ def configured_cell_geometry(config: CellConfig) -> CellGeometry:
     mujoco.mj_kinematics(model, data)
     assert spec.chopstick is not None and spec.gripper is not None  # with_arms
     sim = cell_geometry(model, data, (spec.chopstick, spec.gripper))
+    # The sim scene has no module in the target port when it is empty; keep it so.
+    target = spec.layout.port(task.target_port)
     names = {spec.chopstick.prefix.rstrip("_"): chop, spec.gripper.prefix.rstrip("_"): grip}
     arms = tuple(ArmGeometry(names[a.name].arm.name, names[a.name].arm.base_pose_world,
                              names[a.name].arm.tcp_offset, a.parts) for a in sim.arms)
     obstacles = tuple(
         dataclasses.replace(o, owner=names[o.owner].arm.name) if o.owner in names else o
-        for o in sim.obstacles if not _is_target_plug(o, task.target_port))
+        for o in sim.obstacles if not o.name.startswith(f"{target.name}_xcvr"))
     return CellGeometry(obstacles, arms)
 
 
@@ -69,11 +70,6 @@ def _triple(v: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
 
 def _xyz(pose: Pose) -> tuple[float, float, float]:
     return _triple(pose.translation)
-
-
-def _is_target_plug(obstacle: Obstacle, target_port: int) -> bool:
-    # The sim scene has no module in the target port when it is empty; keep it so.
-    return obstacle.name.startswith(f"port{target_port}_xcvr")
 
 
 class HardwareMoveChecker:

@@ -146,3 +146,23 @@ def test_dry_run_cell_guards_every_device_and_notes_what_the_sim_cannot_model(
     finally:
         cell.close()
 
+
+
+@needs_gl
+@pytest.mark.sim
+def test_a_move_that_would_hit_the_cell_is_reported_by_the_dry_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The module straight at the neighbouring port below-right of the target (port 18
+    # beside target 15), which holds a module: refused before it moves.
+    tree = tmp_path / "poke.yaml"
+    tree.write_text("bt_cable: 1\nname: poke\nroot:\n"
+                    "  MoveToPreInsert: {standoff: 1 cm, lateral: 2.15 cm, vertical: 1.3 cm}\n")
+    out = tmp_path / "run"
+    code = _run(str(tree), "--cell", str(EXAMPLE), "--dry-run", "--out", str(out))
+    stdout = capsys.readouterr().out
+    assert code == 1
+    assert "dry run: violation at 1.50 s: grip arm: straight-line move refused before it " \
+           "started: xcvr_module would pass port18_xcvr_tab" in stdout
+    violations = json.loads((out / "result.json").read_text())["backend"]["dry_run"][
+        "violations"]
+    assert [(v["device"], v["check"]) for v in violations] == [("gripper arm", "collision")]
