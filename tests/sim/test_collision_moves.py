@@ -194,7 +194,9 @@ def test_reached_random_targets_are_reached_in_the_physics_too(cell: SimCell) ->
     checker = SimMoveChecker(cell).checker
     watch = ContactWatch(cell.model)
     driven = 0
-    while driven < 2:
+    for _ in range(50):  # random draws; two are let through long before this
+        if driven == 2:
+            break
         arm = cell.gripper_arm if driven % 2 else cell.chopstick_arm
         target = checker.tool_pose(arm.name, _random_walk_target(rng, arm.joint_positions()))
         if cell.check_free_move(arm, target, joint_space=True) is not None or \
@@ -209,3 +211,4 @@ def test_reached_random_targets_are_reached_in_the_physics_too(cell: SimCell) ->
         assert arm.motion_state() is MotionState.REACHED, arm.fault()
         assert seen == []
         driven += 1
+    assert driven == 2
