@@ -161,6 +161,23 @@ def _backend_function(name: str, attr: str,
     return function
 
 
+def collision_geometry(name: str, table: Mapping[str, str] | None = None,
+                       **layout: Any) -> Any:
+    """The collision geometry (`bt_cable.robots.collision.CellGeometry`) that backend
+    `name` builds for a cell laid out as `layout` (target_port, switch_face_center,
+    chopstick_base, gripper_base): how the hardware backend gets the sim's shapes of its
+    configured cell without importing the sim.
+
+    Raises:
+        BackendError: Unknown backend, or one without `collision_geometry`.
+    """
+    module, _, _ = _backend_module(name, table)
+    function = getattr(module, "collision_geometry", None)
+    if not callable(function):
+        raise BackendError(f"backend {name!r} builds no collision geometry")
+    return function(**layout)
+
+
 def _backend_module(name: str, table: Mapping[str, str] | None) -> tuple[Any, str, str]:
     """The imported module of backend `name`, its factory's name and the known names."""
     table = BACKENDS if table is None else table

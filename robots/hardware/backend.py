@@ -18,6 +18,7 @@ from typing import Any, Protocol
 from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError, BtCableError
 from bt_cable.perception.segmentation import CableSegmenter, SegmentationCalibration
+from bt_cable.robots.collision import PredictedCollision
 from bt_cable.robots.hardware.config import (
     CellConfig,
     load_cell_config,
@@ -26,11 +27,13 @@ from bt_cable.robots.hardware.config import (
 )
 from bt_cable.robots.hardware.dry_run import create_dry_run_cell
 from bt_cable.robots.hardware.dynamixel_hinge import DynamixelHinge
+from bt_cable.robots.hardware.move_check import HardwareMoveChecker
 from bt_cable.robots.hardware.realsense import RealSenseCamera
 from bt_cable.robots.hardware.robotiq import RobotiqGripper
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrArmConfig, UrRtdeArm
 from bt_cable.robots.interface import Arm, Cell, Clock, Fault, FaultKind, PortInfo
+from bt_cable.robots.pose import Pose
 from bt_cable.task import check_port_state
 
 log = logging.getLogger(__name__)
@@ -106,6 +109,8 @@ class HardwareCell(Cell):
         clock: The wall clock they share.
         port_state: "empty" or "occupied" (overrides the configuration's).
         sleep: Sleep function of `advance` (tests may pass their own).
+        move_checker: The free-move check on the configured geometry (built at the first
+            free move if None; `connect_cell` builds it while connecting).
     """
 
     gripper: RobotiqGripper
@@ -114,7 +119,8 @@ class HardwareCell(Cell):
 
     def __init__(self, config: CellConfig, devices: Devices, clock: Clock, *,
                  port_state: str | None = None,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 move_checker: HardwareMoveChecker | None = None) -> None:
         self.config = config
         self.devices = devices
         self.clock = clock
@@ -134,9 +140,18 @@ class HardwareCell(Cell):
             log.warning("occupied target port: its own cable is %s", OWN_CABLE_COUNTED)
         self._fault: Fault | None = None
         self._closed = False
+        self._move_checker = move_checker
 
     def target_port(self) -> PortInfo:
         return self._port
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """Check the move on the configured cell's geometry (`move_check`)."""
+        if self._move_checker is None:
+            self._move_checker = HardwareMoveChecker(self.config)
+        return self._move_checker.check((self.chopstick_arm, self.gripper_arm), arm,
+                                        target_world, joint_space=joint_space)
 
     def advance(self, dt: float) -> None:
         """Sleep until the next tick, `dt` [s] after the previous one's deadline.
@@ -267,6 +282,8 @@ def connect_cell(config: CellConfig, *, arm_factory: ArmFactory | None = None,
                                  realsense=realsense)
         camera.start()
         opened["camera"] = camera
+        step = "collision geometry"
+        move_checker = HardwareMoveChecker(config)
     except BtCableError as exc:
         _close_all(opened)
         raise BackendError(f"hardware backend: {step}: {exc}") from exc
@@ -275,7 +292,8 @@ def connect_cell(config: CellConfig, *, arm_factory: ArmFactory | None = None,
         raise BackendError(f"hardware backend: {step}: {type(exc).__name__}: {exc}") from exc
     devices = Devices(chopstick_arm=opened["chopstick_arm"], gripper_arm=opened["gripper_arm"],
                       gripper=gripper, chopstick=hinge, camera=camera)
-    return HardwareCell(config, devices, clock, port_state=port_state)
+    return HardwareCell(config, devices, clock, port_state=port_state,
+                        move_checker=move_checker)
 
 
 def cell_config_path(options: BackendOptions) -> str:

@@ -19,9 +19,11 @@ import numpy as np
 
 from bt_cable.backends import BackendOptions, create_backend
 from bt_cable.errors import BackendError, BtCableError
+from bt_cable.robots.collision import PredictedCollision
 from bt_cable.robots.hardware.config import CellConfig, port_pose_world
 from bt_cable.robots.hardware.safety import EnvelopeGuardedArm
 from bt_cable.robots.interface import (
+    Arm,
     Cell,
     ChopstickTool,
     ClearanceMeasurement,
@@ -31,6 +33,7 @@ from bt_cable.robots.interface import (
     Gripper,
     PortInfo,
 )
+from bt_cable.robots.pose import Pose
 
 #: The backend the dry run builds its cell with (looked up in `bt_cable.backends.BACKENDS`).
 SIM_BACKEND = "sim"
@@ -148,6 +151,7 @@ class DryRunCell(Cell, ClearanceProbe):
         self.notes = list(notes)
         self._log = _Log()
         self._seen: dict[str, int] = {}
+        self._last_refusal: tuple[str, tuple[float, ...]] | None = None
         self.chopstick_arm: EnvelopeGuardedArm
         self.gripper_arm: EnvelopeGuardedArm
         self.clock = sim.clock
@@ -180,6 +184,26 @@ class DryRunCell(Cell, ClearanceProbe):
     def advance(self, dt: float) -> None:
         self._harvest()
         self.sim.advance(dt)
+
+    def check_free_move(self, arm: Arm, target_world: Pose, *,
+                        joint_space: bool) -> PredictedCollision | None:
+        """The sim's check on the configured geometry; a refusal is also a violation."""
+        collision: PredictedCollision | None = self.sim.check_free_move(
+            arm, target_world, joint_space=joint_space)
+        if collision is None:
+            return None
+        # A leaf takes a straight line where a joint-space path is refused: the real cell
+        # would refuse the move only when neither is clear (logged once per target).
+        if joint_space and self.sim.check_free_move(arm, target_world,
+                                                    joint_space=False) is None:
+            return collision
+        label = "chopstick arm" if arm is self.chopstick_arm else "gripper arm"
+        key = (label, tuple(float(v) for v in np.round(target_world.matrix().ravel(), 6)))
+        if key != self._last_refusal:
+            self._last_refusal = key
+            self._log.items.append(Violation(self.clock.now(), label, "collision",
+                                             collision.reason))
+        return collision
 
     def health(self) -> Fault | None:
         fault: Fault | None = self.sim.health()
