@@ -135,7 +135,7 @@ class ToolMotionLeaf(Leaf):
             if line is None:
                 self.measure(joint_space_refused=1.0)
                 return dataclasses.replace(plan, joint_space=False)
-            reason += f"; {line.reason.split(': ', 1)[1]}"
+            reason += f"; {line.reason.partition(': ')[2] or line.reason}"
         self.fail(reason, **collision.evidence())
         return None
 

@@ -70,7 +70,7 @@ def test_help_lists_the_scene_presets(capsys: pytest.CaptureFixture[str]) -> Non
 
 
 def test_the_presets_in_help_are_the_scenes(capsys: pytest.CaptureFixture[str]) -> None:
-    from sim.scene import PRESETS
+    from bt_cable.sim.scene import PRESETS
 
     assert tuple(PRESETS) == bt_run.SCENE_PRESETS
 
