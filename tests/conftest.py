@@ -4,21 +4,10 @@ import os
 from pathlib import Path
 
 import pytest
+from tree_texts import PRONGS_TREE
 
 # MuJoCo picks its GL backend when it is first imported; every test renders offscreen.
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-PRONGS_TREE = """\
-bt_cable: 1
-name: prongs
-root:
-  sequence:
-    name: Prongs
-    children:
-      - Open: {angle: 30 deg}
-      - Close
-"""
-"""A two-leaf tree that needs only a chopstick tool: for CLI tests on a test backend."""
 
 
 @pytest.fixture

@@ -12,22 +12,14 @@ from importlib.metadata import version
 from pathlib import Path
 
 import pytest
+from tree_texts import PRONGS_TREE
 
 from bt_cable import backends
 from bt_cable.cli import bt_eval, bt_run
 from bt_cable.cli.common import choose_gl_backend
 
 ROOT = Path(__file__).resolve().parents[2]
-PRONGS = """\
-bt_cable: 1
-name: prongs
-root:
-  sequence:
-    name: Prongs
-    children:
-      - Open: {angle: 30 deg}
-      - Close
-"""
+PRONGS = PRONGS_TREE
 ASKING = PRONGS.replace("      - Close\n", "      - Close\n      - EscalateToOperator\n")
 
 

@@ -8,21 +8,13 @@ import socket
 from pathlib import Path
 
 import pytest
+from tree_texts import PRONGS_TREE
 
 from bt_cable import backends
 from bt_cable.cli import bt_run
 from bt_cable.logs import LOG_LEVEL_ENV, configure_from_environment, configure_logging
 
-PRONGS = """\
-bt_cable: 1
-name: prongs
-root:
-  sequence:
-    name: Prongs
-    children:
-      - Open: {angle: 30 deg}
-      - Close
-"""
+PRONGS = PRONGS_TREE
 
 
 @pytest.fixture(autouse=True)
