@@ -1,6 +1,6 @@
 bt_cable: 1
 name: full_task
-doc: "Declutter with P4 until the port is clear (retry re-parameterized, fall back to P3, ask the operator), insert the transceiver, withdraw"
+doc: "Declutter with P4 until the port is clear (retry re-parameterized, then ask the operator), insert the transceiver past the open prongs, withdraw"
 params:
   rotate.angle: 90 deg
   open.angle: 40 deg
@@ -12,10 +12,11 @@ root:
   sequence:
     name: FullTask
     children:
-      # Two steps: a joint-space swing straight to 15 cm brings the long fingers'
-      # transceiver past the rack post; from 30 cm out it stays clear.
+      # The gripper arm waits 30 cm out while the chopstick moves, and comes to 15 cm
+      # only to look: a joint-space swing straight to 15 cm brings the long fingers'
+      # transceiver past the rack post, and at 15 cm its camera housing is within a few
+      # mm of the chopstick's way in and out (docs/fidelity.md, "The two arms at the port").
       - ViewPort: {name: LookFromAfar, distance: 30 cm}
-      - ViewPort: {name: LookAtPort, distance: 15 cm}
       - fallback:
           name: Declutter
           children:
@@ -37,11 +38,13 @@ root:
                       # A fault of the previous attempt (a protective stop in the cables):
                       # the operator inspects and decides; no fault, no question.
                       - RecoverArm: {arm: chopstick}
+                      - ViewPort: {name: StandBack, distance: 30 cm}
                       - include:
                           file: p4_empty.yaml
                           params:
                             rotate.angle: "${rotate.angle}"
                             open.angle: "${open.angle}"
+                      - ViewPort: {name: LookAtPort, distance: 15 cm}
                       - fallback:
                           name: CheckOrReset
                           children:
@@ -54,37 +57,20 @@ root:
                                   sequence:
                                     name: ResetChopstick
                                     children:
+                                      - ViewPort: {name: StandBack, distance: 30 cm}
                                       - Close
                                       - Withdraw: {distance: 10 cm}
-            - sequence:
-                name: FallBackToP3
-                children:
-                  - RecoverArm: {arm: chopstick}
-                  - include:
-                      file: p3_empty.yaml
-                      params:
-                        open.angle: "${open.angle}"
-                  - fallback:
-                      name: CheckOrReset
-                      children:
-                        - IsPortClear:
-                            threshold: "${clearance.threshold}"
-                            region_width: "${clearance.width}"
-                            region_height: "${clearance.height}"
-                        - force_failure:
-                            child:
-                              sequence:
-                                name: ResetChopstick
-                                children:
-                                  - Close
-                                  - Withdraw: {distance: 10 cm}
+            # No fallback to P3: its last Open spreads the prongs along port x, so one of
+            # them stays across the port axis 11-15 cm out, where the camera looks from
+            # and the transceiver comes in (docs/fidelity.md, "The two arms at the port").
             - sequence:
                 name: AskOperator
                 children:
                   - EscalateToOperator:
-                      question: "The port is still occluded after P4 and P3. Clear it by hand and continue, or abort?"
+                      question: "The port is still occluded after three P4 attempts. Clear it by hand and continue, or abort?"
                       timeout: 5 min
                       default: abort
+                  - ViewPort: {name: LookAtPort, distance: 15 cm}
                   - IsPortClear:
                       name: IsPortClearAfterOperator
                       threshold: "${clearance.threshold}"
@@ -93,12 +79,19 @@ root:
       - sequence:
           name: InsertTransceiverFSM
           children:
-            # From where LookAtPort left it onto the port axis 10 cm out (beyond the row
-            # above's boots, 6.2 cm out), in along it, then the force-guided states. The
-            # believed port is off by the calibration error (sim: port_noise); the spiral
-            # covers 6 mm around it.
-            - MoveToPreInsert: {name: MoveOntoAxis, standoff: 10 cm}
-            - MoveToPreInsert: {standoff: 2.5 cm, speed: 3 cm/s}
+            # From where LookAtPort left it (the module held 7 cm above the axis, over the
+            # switch) straight back until the module is behind the chopstick's prongs
+            # (12 cm out), down onto the axis, and in along it between the open prongs to
+            # 1 cm before the port. Then the chopstick leaves: its upper prong is where the
+            # gripper body (mounted above the fingers) goes in the last 5 cm of the
+            # insertion; the module, 1 cm before the port, now keeps the parted cables
+            # from falling back in front of it. Then the force-guided states. The believed
+            # port is off by the calibration error (sim: port_noise); the spiral covers
+            # 6 mm around it. docs/fidelity.md, "The two arms at the port".
+            - RetractGripper: {name: BackOutAbovePort, distance: 15 cm}
+            - MoveToPreInsert: {name: MoveOntoAxis, standoff: 13 cm}
+            - MoveToPreInsert: {name: InBetweenTheProngs, standoff: 1 cm, speed: 3 cm/s}
+            - Withdraw: {name: ChopstickOutOfTheWay, distance: 12 cm}
             - Approach: {speed: 5 mm/s, contact_force: 3 N, max_travel: 4 cm}
             - Search: {pattern: spiral, step: 1 mm, radius: 6 mm, speed: 5 mm/s,
                        press_force: 4 N, drop_ratio: 30 %}
@@ -107,15 +100,5 @@ root:
                             seat_window: 3 mm}
             - ReleaseTransceiver
             - RetractGripper: {distance: 8 cm}
-      - sequence:
-          name: WithdrawChopstick
-          children:
-            # A cable pinched between the closing prongs (it happens after the insertion):
-            # open a little to let it go, back out, and close outside the cables.
-            - fallback:
-                name: CloseOrLetGo
-                children:
-                  - Close
-                  - Open: {name: LetGo, angle: 10 deg}
-            - Withdraw: {distance: 12 cm}
-            - Close: {name: CloseOutside}
+      # The chopstick left the cables before the insertion: close it outside them.
+      - Close: {name: CloseOutside}

@@ -1,6 +1,6 @@
 bt_cable: 1
 name: full_task_adaptive
-doc: "Declutter adaptively until the port is clear (assess, part, check, go again on the residual, ask the operator), insert the transceiver, withdraw"
+doc: "Declutter adaptively until the port is clear (assess, part, check, go again on the residual, ask the operator), insert the transceiver past the open prongs, withdraw"
 params:
   clearance.threshold: 1 %
   clearance.width: 3 cm
@@ -25,12 +25,19 @@ root:
       - sequence:
           name: InsertTransceiverFSM
           children:
-            # From where LookAtPort left it onto the port axis 10 cm out (beyond the row
-            # above's boots, 6.2 cm out), in along it, then the force-guided states. The
-            # believed port is off by the calibration error (sim: port_noise); the spiral
-            # covers 6 mm around it.
-            - MoveToPreInsert: {name: MoveOntoAxis, standoff: 10 cm}
-            - MoveToPreInsert: {standoff: 2.5 cm, speed: 3 cm/s}
+            # From where LookAtPort left it (the module held 7 cm above the axis, over the
+            # switch) straight back until the module is behind the chopstick's prongs
+            # (12 cm out), down onto the axis, and in along it between the open prongs to
+            # 1 cm before the port. Then the chopstick leaves: its upper prong is where the
+            # gripper body (mounted above the fingers) goes in the last 5 cm of the
+            # insertion; the module, 1 cm before the port, now keeps the parted cables
+            # from falling back in front of it. Then the force-guided states. The believed
+            # port is off by the calibration error (sim: port_noise); the spiral covers
+            # 6 mm around it. docs/fidelity.md, "The two arms at the port".
+            - RetractGripper: {name: BackOutAbovePort, distance: 15 cm}
+            - MoveToPreInsert: {name: MoveOntoAxis, standoff: 13 cm}
+            - MoveToPreInsert: {name: InBetweenTheProngs, standoff: 1 cm, speed: 3 cm/s}
+            - Withdraw: {name: ChopstickOutOfTheWay, distance: 12 cm}
             - Approach: {speed: 5 mm/s, contact_force: 3 N, max_travel: 4 cm}
             - Search: {pattern: spiral, step: 1 mm, radius: 6 mm, speed: 5 mm/s,
                        press_force: 4 N, drop_ratio: 30 %}
@@ -39,15 +46,5 @@ root:
                             seat_window: 3 mm}
             - ReleaseTransceiver
             - RetractGripper: {distance: 8 cm}
-      - sequence:
-          name: WithdrawChopstick
-          children:
-            # A cable pinched between the closing prongs (it happens after the insertion):
-            # open a little to let it go, back out, and close outside the cables.
-            - fallback:
-                name: CloseOrLetGo
-                children:
-                  - Close
-                  - Open: {name: LetGo, angle: 10 deg}
-            - Withdraw: {distance: 12 cm}
-            - Close: {name: CloseOutside}
+      # The chopstick left the cables before the insertion: close it outside them.
+      - Close: {name: CloseOutside}

@@ -74,9 +74,18 @@ SOLVERS: dict[str, str] = {"newton": "Newton", "cg": "CG"}
 
 _YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
-PARK_QPOS: tuple[float, ...] = (0.0, -2.2, 2.4, -1.77, -1.5708, 0.0)
-"""Chopstick arm joints while the cables settle: tool folded back and up, clear of the
-cables and out to the arm's own side (+y) [rad]."""
+PARK_QPOS: tuple[float, ...] = (-2.4, -2.1, -1.5, -3.5, 1.6, 0.0)
+"""Chopstick arm joints while the cables settle: the tool 43 cm back from the switch face,
+20 cm above the target port and out to the arm's own side (+y) [rad].
+
+The park also chooses the arm's configuration at the port, since joint-space goals are
+solved from it by differential IK: the shoulder turned so that the wrist_1 link lies on
+the arm's own side of its wrist_2 link, away from the port axis. At a bottom-row port the
+gripper arm works on the port axis, out to 45 cm before the face; the configuration the
+previous park led to put the chopstick arm's wrist_1 on that axis 43.5 cm out and 10 cm
+below it, where the gripper arm's wrist passes on its way onto the axis (the collision
+check refused that move at 0.4 mm). Now it is 25 cm to the side of the axis
+(docs/fidelity.md, "The two arms at the port")."""
 
 EVAL_CAMERA = "clearance_eval"
 """Name of the fixed clearance-evaluation camera."""

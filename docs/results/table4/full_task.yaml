@@ -1,7 +1,7 @@
 bt_eval: 1
 name: table4_full_task
-# Paper VI-D / Table IV: P4 declutters (retries, P3 fallback, operator), the gripper
-# inserts while the chopstick holds the cables open, then the chopstick withdraws.
+# Paper VI-D / Table IV: P4 declutters (three attempts, then the operator), the gripper
+# comes in between the open prongs, the chopstick withdraws, the module is seated.
 trees: [../../../trees/full_task.yaml]
 port_states: [empty]
 env_classes: [semi-chaotic, chaotic]

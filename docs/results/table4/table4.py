@@ -7,7 +7,8 @@ Run from the repository root:
 For the full task it also splits the rate as the paper does: "parting" is the share of
 trials whose decluttering ended with the port clear (the insertion started), and
 "insertion given clear" the share of those in which the transceiver was seated (the
-tree succeeded, or failed only afterwards, while the chopstick withdrew).
+tree succeeded, or failed only afterwards: releasing the module, retracting the gripper
+or closing the withdrawn chopstick).
 """
 
 from __future__ import annotations
@@ -51,10 +52,15 @@ def main(db: str) -> None:
         if "full_task" in sweep:
             def after_declutter(path: str | None) -> bool:
                 return path is not None and ("InsertTransceiverFSM" in path
-                                             or "WithdrawChopstick" in path)
+                                             or path.endswith("/CloseOutside"))
+
+            def after_seating(path: str | None) -> bool:
+                return path is not None and (path.endswith(("/ReleaseTransceiver",
+                                                            "/CloseOutside"))
+                                             or path == "/FullTask/InsertTransceiverFSM/"
+                                                        "RetractGripper")
             started = [r for r in rows if r[2] == "success" or after_declutter(r[3])]
-            seated = [r for r in rows if r[2] == "success"
-                      or (r[3] is not None and "WithdrawChopstick" in r[3])]
+            seated = [r for r in rows if r[2] == "success" or after_seating(r[3])]
             print(f"  parting (port clear, insertion started): {rate(len(started), n)}")
             print(f"  insertion given clear: {rate(len(seated), len(started))}")
             print(f"  transceiver seated: {rate(len(seated), n)}")
