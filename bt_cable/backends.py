@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import logging
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -10,6 +12,8 @@ from typing import Any, Protocol
 
 from bt_cable.errors import BackendError, ConfigurationError
 from bt_cable.robots.interface import Cell
+
+log = logging.getLogger(__name__)
 
 #: Backend name -> "module:function" of its factory, imported only when selected.
 BACKENDS: dict[str, str] = {
@@ -102,7 +106,8 @@ def resolve_backend(name: str, table: Mapping[str, str] | None = None) -> Backen
             f"backend {name!r}: {module.__name__!r} has no callable {attr!r}; known backends: "
             f"{known}"
         )
-    return factory
+    log.debug("backend %r: %s:%s", name, module.__name__, attr)
+    return _logged(name, factory)
 
 
 def check_backend_options(name: str, options: BackendOptions,
@@ -123,6 +128,20 @@ def check_backend_options(name: str, options: BackendOptions,
     check = getattr(module, "check_options", None)
     if callable(check):
         check(options)
+
+
+def _logged(name: str, factory: BackendFactory) -> BackendFactory:
+    """`factory`, logging how long the backend took to start (the sim: to settle)."""
+
+    def create(options: BackendOptions) -> Cell:
+        log.debug("starting backend %r: %s", name, options.to_dict())
+        start = time.perf_counter()
+        cell = factory(options)
+        log.info("backend %r started in %.2f s wall: %s", name, time.perf_counter() - start,
+                 type(cell).__name__)
+        return cell
+
+    return create
 
 
 def settle_scene(name: str, options: BackendOptions,

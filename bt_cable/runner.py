@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 import time as wall_clock
@@ -21,6 +22,7 @@ from bt_cable.recording.snapshot import TickTracker
 from bt_cable.recording.tick_log import TickEvent
 from bt_cable.robots.interface import Cell
 
+log = logging.getLogger(__name__)
 Status = py_trees.common.Status
 
 OUTCOMES = ("success", "failure", "budget", "fault", "error", "interrupted")
@@ -159,6 +161,8 @@ class Runner:
                 self.recorder.start(tracker)
             with _interruptible():
                 self._setup()
+                log.info("ticking %r at %g Hz, budget %g s backend time, from t = %.3f s",
+                         self.root.name, self.tick_rate_hz, self.budget_s, t_start)
                 outcome, reason = self._loop(t_start + self.budget_s - 1e-9)
         except StopSignal as stop:
             outcome, reason = "interrupted", f"interrupted by {stop.name}"
@@ -172,6 +176,7 @@ class Runner:
             error = RunError(path, f"{type(exc).__name__}: {exc}", traceback.format_exc())
             outcome = "error"
             reason = f"{path}: {error.message}" if path else error.message
+            log.debug("exception raised in %s:\n%s", path or "the backend", error.traceback)
         running = [p for p in tracker.running_leaves() if error is None or p != error.path]
         stop_errors = self._stop()
         duration = _safe_now(cell) - t_start
@@ -188,6 +193,8 @@ class Runner:
                                   note=note, error_path=error.path if error else None),
             error=error, events=len(self.events), stop_errors=stop_errors,
         )
+        log.info("run ended: %s%s after %d ticks, %.3f s backend time, %.3f s wall",
+                 outcome, f" ({reason})" if reason else "", self.ticks, duration, record.wall_s)
         if self.recorder is not None:
             self.recorder.finish(record)
         return record
@@ -199,6 +206,8 @@ class Runner:
         while True:
             fault = cell.health()
             if fault is not None:
+                log.info("cell fault at tick %d: %s (%s) %s", self.ticks, fault.reason,
+                         getattr(fault.kind, "value", fault.kind), fault.evidence)
                 return "fault", fault.reason
             now = cell.clock.now()
             if now > deadline:
@@ -222,8 +231,11 @@ class Runner:
 
     def _setup(self) -> None:
         """Call `setup(robot=cell, operator=...)` on every node (py_trees does not recurse)."""
+        nodes = 0
         for node in self.root.iterate():
             node.setup(robot=self.cell, operator=self.operator)
+            nodes += 1
+        log.debug("set up %d nodes of %r", nodes, self.root.name)
 
     def _stop(self) -> list[str]:
         """Stop a still-running tree (leaves halt) and the cell; collect, never raise."""
@@ -237,6 +249,8 @@ class Runner:
             self.cell.safe_stop()
         except Exception as exc:
             problems.append(f"cell.safe_stop(): {type(exc).__name__}: {exc}")
+        for problem in problems:  # the summary prints them; logged for the record
+            log.debug("while stopping: %s", problem)
         return problems
 
 

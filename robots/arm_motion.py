@@ -11,6 +11,7 @@ Not thread-safe: the UR arm calls it under its own lock; the sim arm has one thr
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from enum import Enum
 
@@ -20,6 +21,8 @@ import numpy.typing as npt
 from bt_cable.robots.interface import Fault, MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.trajectory import JointPath, ToolPath
+
+log = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
@@ -131,8 +134,10 @@ class ArmMotion:
         """Keep `fault` unless one is latched already (the first cause stays); whether it
         was kept."""
         if self.fault is not None:
+            log.debug("fault not latched (%s stays): %s", self.fault.reason, fault.reason)
             return False
         self.fault = fault
+        log.info("fault latched: %s (%s) %s", fault.reason, fault.kind.value, fault.evidence)
         return True
 
     def clear_fault(self) -> None:

@@ -28,6 +28,7 @@ sampling, then refined).
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -40,6 +41,8 @@ from bt_cable.errors import ConfigurationError
 from bt_cable.robots.ik.diff_ik import DiffIK
 from bt_cable.robots.pose import Pose, rotation_about, rotation_log
 from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
+
+log = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
@@ -522,10 +525,14 @@ class CollisionChecker:
                 if 0.0 <= d0 < self.settled_margin:
                     threshold = min(threshold, d0 - CONTACT_TOLERANCE)
                 if d < threshold:
-                    return PredictedCollision(
+                    found = PredictedCollision(
                         arm=arm, move=move, part=state.geometry.parts[i].name, obstacle=name,
                         fraction=float(s), distance=d, threshold=float(threshold),
                         point_world=(float(point[0]), float(point[1]), float(point[2])))
+                    log.info("%s move of the %s arm would collide: %s within %.4f m of %s "
+                             "(least %.4f m) at %.0f%% of the path", move, arm, found.part,
+                             d, name, threshold, 100.0 * float(s))
+                    return found
         return None
 
 

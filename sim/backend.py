@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,6 +37,7 @@ from bt_cable.task import check_env_class, check_port_state
 #: A joint speed above this [rad/s or m/s] means the physics has diverged. Light cable
 #: twist DOFs can spin at a few thousand rad/s after settling and damp out harmlessly,
 #: so the bound sits well above that (MuJoCo itself flags 1e10).
+log = logging.getLogger(__name__)
 DIVERGENCE_SPEED = 1.0e5
 
 #: A cable edge longer than this multiple of its rest length means the physics has
@@ -266,6 +268,7 @@ class SimCell(Cell, ClearanceProbe):
                                 {"time": float(d.time), "max_speed": speed,
                                  "cable_strain": strain,
                                  "mujoco_warnings": float(self._instability_warnings())})
+            log.info("physics diverged at t = %.3f s: %s", d.time, self._fault.evidence)
             self.safe_stop()
 
     def _cable_strain(self) -> float:
@@ -436,14 +439,21 @@ def settle_scene(options: BackendOptions) -> SettledScene:
 def _settle(options: BackendOptions) -> tuple[SettledScene, mujoco.MjModel, mujoco.MjData]:
     settings = SimSettings.from_extra(dict(options.extra))
     scene_rng, _ = np.random.default_rng(options.seed).spawn(2)
+    config = scene_config(options)
+    log.debug("generating the %s scene, seed %d", config.preset, options.seed)
     try:
-        spec = generate_scene(scene_config(options), scene_rng)
+        spec = generate_scene(config, scene_rng)
         t0 = time.perf_counter()
         model, data = build(spec)
         build_wall = time.perf_counter() - t0
+        log.debug("built the scene: %d cables, %d bodies, %d DoF in %.2f s wall",
+                  len(spec.cables), model.nbody, model.nv, build_wall)
         report = settle(model, data, settings.settle_time)
     except BtCableError as exc:
         raise BackendError(f"sim backend: {exc}") from exc
+    log.info("scene settled: %g s simulated in %.2f s wall (built in %.2f s), kinetic "
+             "energy %.3g -> %.3g J", settings.settle_time, report.wall_time, build_wall,
+             *report.kinetic_energy)
     state = np.empty(mujoco.mj_stateSize(model, SETTLED_STATE_SPEC))
     mujoco.mj_getState(model, data, state, SETTLED_STATE_SPEC)
     settled = SettledScene(options=options, spec=spec, state=state,
@@ -472,6 +482,7 @@ def create_backend_from(settled: SettledScene,
         raise BackendError(f"sim backend: {exc}") from exc
     mujoco.mj_setState(model, data, settled.state, SETTLED_STATE_SPEC)
     mujoco.mj_forward(model, data)
+    log.debug("cell from the settled scene of seed %d (no settling)", settled.options.seed)
     return _wrap(settled, model, data, options if options is not None else settled.options)
 
 

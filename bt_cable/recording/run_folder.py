@@ -17,6 +17,7 @@ and again at the end, whatever the outcome.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import re
 from collections.abc import Mapping, Sequence
@@ -33,6 +34,7 @@ from bt_cable.recording.tick_log import TickEvent, TickLogWriter, jsonable
 if TYPE_CHECKING:
     from bt_cable.recording.run_record import RunRecord
 
+log = logging.getLogger(__name__)
 SNAPSHOT_MODES = ("every-change", "end", "none")
 RECORD_FORMAT = 1
 
@@ -106,6 +108,7 @@ class RunFolder:
         self._tracker = tracker
         self._log = TickLogWriter(self.ticks_path)
         self._write_record(None)
+        log.debug("recording to %s (snapshots: %s)", self.path, self.snapshots)
 
     def tick(self, tick: int, time: float, events: Sequence[TickEvent]) -> None:
         """Append the tick's events; save snapshots and camera images as configured."""
@@ -130,6 +133,7 @@ class RunFolder:
             title = f"{self.title} (tick {tick})" if self.title else f"tick {tick}"
             write_atomic(target, render_svg(tracker.snapshot(title)))
             self.snapshot_paths.append(target)
+            log.debug("snapshot of tick %d: %s", tick, target)
 
     def finish(self, record: RunRecord) -> None:
         """Write the final snapshot and record.json; close the tick log."""
@@ -142,6 +146,8 @@ class RunFolder:
             write_atomic(self.svg_path, render_svg(snapshot))
             write_atomic(self.text_path, render_text(snapshot))
         self._write_record(record)
+        log.info("recorded the run in %s: %s", self.path, ", ".join(
+            f"{key} {value}" for key, value in self.files().items() if isinstance(value, str)))
 
     # -- helpers ----------------------------------------------------------------------
     def files(self) -> dict[str, Any]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import logging
+import re
 import socket
 from pathlib import Path
 
@@ -75,3 +76,31 @@ def test_bt_run_logs_at_info_only_when_asked(tmp_path: Path, monkeypatch: pytest
                         "--out", str(tmp_path / "b")]) == 0
     loud = capsys.readouterr()
     assert line in loud.err and "outcome: success" in loud.out
+
+
+def _without_wall_times(text: str) -> str:
+    return re.sub(r"\d+\.\d+ s wall", "_ s wall", text)
+
+
+def test_a_sim_run_logs_its_runner_and_backend_only_when_asked(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The real sim backend, small preset: --log-level debug tells what happened inside;
+    the default level prints the transcript alone, the same transcript either way."""
+    tree = tmp_path / "prongs.yaml"
+    tree.write_text(PRONGS)
+    run = [str(tree), "--scene", "small", "--snapshots", "none", "--budget", "30"]
+    assert bt_run.main([*run, "--out", str(tmp_path / "quiet")]) == 0
+    quiet = capsys.readouterr()
+    assert bt_run.main([*run, "--out", str(tmp_path / "loud"), "--log-level", "debug"]) == 0
+    loud = capsys.readouterr()
+    records = [line for line in loud.err.splitlines() if line.startswith("bt-run: ")]
+    for logger in ("bt_cable.runner", "bt_cable.backends", "bt_cable.sim.backend",
+                   "bt_cable.recording.run_folder"):
+        assert any(f": {logger}: " in line for line in records), (logger, loud.err)
+    settled = next(line for line in records if "scene settled" in line)
+    assert settled.startswith("bt-run: INFO: bt_cable.sim.backend: scene settled: 1.5 s simulated")
+    assert any("run ended: success after" in line for line in records)
+    assert not re.search(r"^bt-run: (DEBUG|INFO|WARNING): ", quiet.err, re.MULTILINE), quiet.err
+    assert "outcome: success" in quiet.out
+    assert _without_wall_times(loud.out).replace("loud", "quiet") == \
+        _without_wall_times(quiet.out)
