@@ -24,7 +24,7 @@ from bt_cable.eval.report import REPORT_DIR, load_summary, write_report
 from bt_cable.eval.run import run_sweep
 from bt_cable.eval.store import STORE_FILE, ResultStore
 from bt_cable.eval.sweep_file import SweepSource, read_sweep_file, sweep_from_mapping
-from bt_cable.logs import DEFAULT_LEVEL, LOG_LEVELS
+from bt_cable.logs import DEFAULT_LEVEL, LOG_LEVELS, configure_logging
 from bt_cable.task import ENV_CLASSES, PORT_STATES
 
 PROG = "bt-eval"
@@ -37,12 +37,18 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="Exit status: 0 done, 1 interrupted or internal error, "
                      "2 bad input.")
     parser.add_argument("--version", action="version", version=version_text(PROG))
+    level_help = ("what the bt_cable loggers (sweep workers too) print to stderr "
+                  "(default warning); before or after the subcommand")
     parser.add_argument("--log-level", choices=LOG_LEVELS, default=DEFAULT_LEVEL,
-                        help="what the bt_cable loggers (sweep workers too) print to stderr "
-                             "(default warning)")
+                        help=level_help)
+    # After the subcommand too: there it is set only when given (SUPPRESS keeps the one
+    # given before the subcommand otherwise).
+    level = ArgParser(add_help=False)
+    level.add_argument("--log-level", choices=LOG_LEVELS, default=argparse.SUPPRESS,
+                       help=level_help)
     sub = parser.add_subparsers(dest="command", parser_class=ArgParser, required=True)
     run = sub.add_parser(
-        "run", help="run a sweep (skips trials already in the store)",
+        "run", parents=[level], help="run a sweep (skips trials already in the store)",
         description="Run trees x port states x classes x seeds x presets. A tree whose "
         "file stem ends in _empty or _occupied runs only on that port state "
         "(--all-port-states: on every one). Flags override the sweep file.")
@@ -94,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                            help="trials between progress lines when stderr is not a terminal")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
 
-    report = sub.add_parser("report", help="write report.md/.html/.json and figures")
+    report = sub.add_parser("report", parents=[level],
+                            help="write report.md/.html/.json and figures")
     report.add_argument("run", type=Path, metavar="RUN", help="run folder (or store file)")
     report.add_argument("--sweep", help="sweep name (needed when the store holds several)")
     report.add_argument("--out", type=Path, metavar="DIR", help="default RUN/report")
@@ -103,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--no-figures", action="store_true", help="tables only")
     report.add_argument("--debug", action="store_true", help="show tracebacks")
 
-    status = sub.add_parser("status", help="trials recorded per sweep and outcome")
+    status = sub.add_parser("status", parents=[level],
+                            help="trials recorded per sweep and outcome")
     status.add_argument("run", type=Path, metavar="RUN", help="run folder (or store file)")
     status.add_argument("--debug", action="store_true", help="show tracebacks")
     return parser
@@ -118,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(parsed, int):
         return parsed
     args = parsed
+    configure_logging(args.log_level, PROG)
     return run_guarded(
         PROG, lambda: _command(args), debug=debug,
         interrupted="interrupted (finished trials are in the store; run again to resume)")

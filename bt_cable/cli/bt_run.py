@@ -59,8 +59,14 @@ from bt_cable.runner import DEFAULT_BUDGET_S, RunRecord, stop_requested, stop_si
 from bt_cable.task import ENV_CLASSES, PORT_STATES
 from bt_cable.trial import TrialResult, run_trial
 from bt_cable.view.options import ViewSession, add_view_arguments, check_view_options, draw_trees
+from bt_cable.view.server import DEFAULT_PORT as VIEW_PORT
+from bt_cable.view.server import is_loopback
 
 PROG = "bt-run"
+GROOT2_PORT = 1667  # BT.CPP's Groot2Publisher default
+GROOT2_HOST = "127.0.0.1"
+#: Options whose value is an optional port: `--groot2 TREE` leaves TREE a tree file.
+OPTIONAL_PORTS = {"--groot2": GROOT2_PORT, "--view": VIEW_PORT}
 SCENE_PRESETS = ("small", "default")  # sim/scene/cell.py's PRESETS (a test keeps them equal)
 
 
@@ -121,10 +127,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--autonomy", choices=AUTONOMY_CHOICES, metavar="LEVEL",
                      help=f"autonomy level ({', '.join(AUTONOMY_CHOICES)}): leaves needing a "
                           "higher level ask the operator before acting (default: none ask)")
-    run.add_argument("--groot2", type=_tcp_port, nargs="?", const=1667, metavar="PORT",
+    run.add_argument("--groot2", type=_tcp_port, nargs="?", const=GROOT2_PORT, metavar="PORT",
                      help="publish the running tree over Groot2's protocol (BT.CPP's "
-                          "Groot2Publisher) on PORT and PORT+1 (default 1667), for Groot2 or "
-                          "btview")
+                          f"Groot2Publisher) on PORT and PORT+1 (default {GROOT2_PORT}), for "
+                          "Groot2 or btview; PORT only when it is a number (--groot2 TREE "
+                          "reads TREE as a tree file)")
+    run.add_argument("--groot2-host", metavar="ADDRESS",
+                     help=f"interface the Groot2 publisher binds (default {GROOT2_HOST}, this "
+                          "machine only; '*' for every interface, as BT.CPP binds)")
     run.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--log-level", choices=LOG_LEVELS, default=DEFAULT_LEVEL,
                         help="what the bt_cable loggers print to stderr (default warning); "
@@ -184,14 +194,31 @@ def _positive_float(text: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `bt-run`; returns the exit status."""
     parser = build_parser()
-    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
-    parsed = parse_args(parser, argv, PROG)
+    argv = optional_ports(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parsed = parse_args(parser, argv, PROG, intermixed=True)
     if isinstance(parsed, int):
         return parsed
     args = parsed
     configure_logging(args.log_level, PROG)
     with stop_signals():  # SIGTERM and SIGHUP end a run as Ctrl-C does
         return run_guarded(PROG, lambda: _dispatch(args), debug=debug)
+
+
+def optional_ports(argv: Sequence[str]) -> list[str]:
+    """`argv` with `--groot2` / `--view` given their default port where the word after
+    them is no number (argparse would read a tree file there as the port)."""
+    out = list(argv)
+    for n, word in enumerate(out):
+        if word == "--":
+            break
+        if word in OPTIONAL_PORTS and (n + 1 == len(out) or not _is_number(out[n + 1])):
+            out[n] = f"{word}={OPTIONAL_PORTS[word]}"
+    return out
+
+
+def _is_number(word: str) -> bool:
+    return word.lstrip("+-").isdigit()
 
 
 def _error(message: str, status: int) -> int:
@@ -215,6 +242,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         overrides = dict(parse_set_option(text) for text in args.set)
         return export_command(args.trees, overrides, args.out)
     check_view_options(args)
+    if args.groot2_host is not None and args.groot2 is None:
+        raise UsageError("--groot2-host goes with --groot2 [PORT]")
     if args.draw:
         return draw_trees(args.trees, args.set, args.out)
 
@@ -358,10 +387,14 @@ def _run_one(tree: Path, args: argparse.Namespace, overrides: dict[str, str],
         progress = ProgressPrinter(sys.stdout)
         view = ViewSession(args, out, spec.name, cell)
         if args.groot2 is not None:
-            groot2 = Groot2Publisher(spec, args.groot2)
+            host = args.groot2_host or GROOT2_HOST
+            groot2 = Groot2Publisher(spec, args.groot2, host=host)
             groot2.start()
-            print(f"{PROG}: Groot2 publisher on port {args.groot2} (watch with: btview "
+            print(f"{PROG}: Groot2 publisher on {host} port {args.groot2} (watch with: btview "
                   f"--port {args.groot2})", flush=True)
+            if not is_loopback(host):
+                print(f"{PROG}: note: the Groot2 publisher binds {host}: every machine that "
+                      "reaches it can follow the run", file=sys.stderr)
         trial = run_trial(root, cell, folder=out,
                           # Groot2 before the progress lines: what is printed is served
                           recorder=Recorders(folder, *([groot2] if groot2 is not None else []),

@@ -61,10 +61,13 @@ class ArgParser(argparse.ArgumentParser):
 
 
 def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None,
-               prog: str) -> argparse.Namespace | int:
+               prog: str, *, intermixed: bool = False) -> argparse.Namespace | int:
     """`parser.parse_args(argv)`, or the exit status to return: 2 after printing the usage
-    and the error for bad arguments, `--help`'s status after the help."""
+    and the error for bad arguments, `--help`'s status after the help. `intermixed`:
+    positionals may come between options (`a.yaml --seed 3 b.yaml`; no subcommands)."""
     try:
+        if intermixed:
+            return parser.parse_intermixed_args(argv)
         return parser.parse_args(argv)
     except UsageError as exc:
         parser.print_usage(sys.stderr)

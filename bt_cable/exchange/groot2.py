@@ -67,7 +67,8 @@ class Groot2Publisher:
     Args:
         spec: The loaded tree being run (its XML is what Groot2 is shown).
         port: The REP port; `port + 1` is bound too [TCP port].
-        host: Interface to bind ("*" for all, as BT.CPP does).
+        host: Interface to bind ("*" for all, as BT.CPP does; bt-run's default is
+            127.0.0.1).
 
     Raises:
         ConfigurationError: From `start`, when a port cannot be bound.
@@ -88,6 +89,7 @@ class Groot2Publisher:
         self._thread: threading.Thread | None = None
         self._context: Any = None
         self.requests = 0  # answered requests (read it after close)
+        self.endpoints: tuple[str, ...] = ()  # what was bound (after start)
 
     # -- Recorder protocol --------------------------------------------------------------
     def start(self, tracker: TickTracker | None = None) -> None:
@@ -108,10 +110,13 @@ class Groot2Publisher:
             raise ConfigurationError(f"--groot2 {self.port}: cannot listen on ports "
                                      f"{self.port} and {self.port + 1}: {exc}") from None
         self._context = context
+        self.endpoints = tuple(sock.getsockopt_string(zmq.LAST_ENDPOINT)
+                               for sock in (server, publisher))
         self._thread = threading.Thread(target=self._serve, args=(server, publisher),
                                         name="groot2-publisher", daemon=True)
         self._thread.start()
-        log.info("Groot2 publisher on tcp port %d (and %d)", self.port, self.port + 1)
+        log.info("Groot2 publisher on tcp port %d (and %d): %s", self.port, self.port + 1,
+                 ", ".join(self.endpoints))
 
     def tick(self, tick: int, time: float, events: Sequence[TickEvent]) -> None:
         """Write each event's new status into the status buffer."""

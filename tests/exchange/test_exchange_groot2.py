@@ -92,7 +92,7 @@ def test_btview_snapshot_shows_a_live_sim_run(tmp_path: Path) -> None:
     threading.Thread(target=pump, daemon=True).start()
     seen: list[str] = []
     try:
-        _wait_for(lines, rf"Groot2 publisher on port {port}", seen)
+        _wait_for(lines, rf"Groot2 publisher on 127.0.0.1 port {port}", seen)
         # The tree waits for the operator: the snapshot sees a live, running tree.
         _wait_for(lines, r"/Watched/EscalateToOperator: started", seen)
         shown = subprocess.run(
