@@ -1,23 +1,37 @@
 """Writing a loaded tree as BehaviorTree.CPP 4 XML, with a TreeNodesModel from the catalogue.
 
-The export is of the resolved tree: includes expanded, `${references}` substituted, every
-value in SI (a bare number is SI for bt-cable too, so the import reads it back exactly).
-Parameters left at their declared default are not written; the model says the default.
+A tree file's export (`export_xml`) keeps the file as written: each included file is one
+`<BehaviorTree>`, reached by a `<SubTree>` whose attributes are the include's params (BT.CPP's
+port remapping: `{name}` a parameter of the including tree, a literal otherwise); a file's
+`params:` block is its subtree model in the TreeNodesModel (`<SubTree ID><input_port
+name default/>`, BT.CPP 4.4's defaults for ports a SubTree does not remap), and a
+`${name}` reference is the blackboard entry `{name}`. Other values are written in SI (a
+bare number is SI for bt-cable too, so the import reads it back exactly); parameters left
+at their declared default are not written, the model says the default. Groot2's view of
+a running tree (`tree_document` with `uid_of`) is the resolved tree, includes inlined.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
-from pathlib import PurePath
+from collections.abc import Callable, Mapping
+from pathlib import Path, PurePath
 from typing import Any
 
+from bt_cable.errors import Location
 from bt_cable.exchange import btcpp
+from bt_cable.language.dataflow import read_data_ref
 from bt_cable.language.describe_params import details
+from bt_cable.language.header import FileHeader, read_header
+from bt_cable.language.references import reference_name
 from bt_cable.language.spec import NodeSpec, TreeSpec
 from bt_cable.params import DataRef, Kind, Param
 from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.yaml_source import YMapping, YNode, YScalar, YSequence, plain
+
+log = logging.getLogger(__name__)
 
 # Type names as BT.CPP writes them in a TreeNodesModel (demangled C++ types).
 _PORT_TYPES = {
@@ -93,24 +107,123 @@ class Subtrees:
 
     def __init__(self) -> None:
         self.blocks: dict[str, ET.Element] = {}
+        self.files: dict[str, str] = {}  # tree ID -> the file it was read from
         self._text: dict[str, str] = {}
 
-    def add(self, file: str, root: ET.Element) -> str:
+    def add(self, file: str, root: ET.Element, by_file: bool = False) -> str:
+        """The block's ID; `by_file`: one block per file (its text as written, whatever
+        the include's params), else one per distinct resolved text."""
         stem = PurePath(file).stem or "subtree"
-        text = ET.tostring(root, encoding="unicode")
+        text = file if by_file else ET.tostring(root, encoding="unicode")
         n = 1
         while True:
             tree_id = stem if n == 1 else f"{stem}_{n}"
             if tree_id not in self.blocks:
                 self.blocks[tree_id], self._text[tree_id] = root, text
+                self.files[tree_id] = file
                 return tree_id
             if self._text[tree_id] == text:
                 return tree_id
             n += 1
 
 
+class Sources:
+    """The tree files as written, to keep their `params:` and `${references}`.
+
+    Each file is read again (it was just loaded, so it parses); a node's body is found
+    by where its type key is written (`NodeSpec.location`).
+    """
+
+    def __init__(self) -> None:
+        self.headers: dict[str, FileHeader | None] = {}
+        self._bodies: dict[Location, YNode | None] = {}
+
+    def header(self, display: str) -> FileHeader | None:
+        if display not in self.headers:
+            header = read_header(Path(display).resolve(), display, [])
+            self.headers[display] = header
+            if header is not None and header.root is not None:
+                self._index(header.root)
+        return self.headers[display]
+
+    def body(self, node: NodeSpec) -> YMapping | None:
+        """The node's mapping as written (None for a bare `- Close`)."""
+        self.header(node.location.file)
+        body = self._bodies.get(node.location)
+        return body if isinstance(body, YMapping) else None
+
+    def _index(self, node: YNode) -> None:
+        if isinstance(node, YScalar):
+            self._bodies.setdefault(node.loc, None)
+        elif isinstance(node, YSequence):
+            for item in node.items:
+                self._index(item)
+        else:
+            for key, value in node.items:
+                self._bodies[key.loc] = value
+                self._index(value)
+
+
+def _written_children(body: YMapping | None) -> list[YNode | None]:
+    """A control's child entries as written, in slot order (guard: condition, child)."""
+    if body is None:
+        return []
+    children = body.get("children")
+    if isinstance(children, YSequence):
+        return list(children.items)
+    return [body.get(slot) for slot in ("condition", "child") if body.get(slot) is not None]
+
+
+def _include_site(entry: YNode | None) -> YMapping | None:
+    """The `include:` mapping of a child entry, or None."""
+    if isinstance(entry, YMapping) and len(entry.items) == 1:
+        key, value = entry.items[0]
+        if key.value == "include" and isinstance(value, YMapping):
+            return value
+    return None
+
+
+def scalar_text(value: Any) -> str:
+    """A tree parameter's value as written (a YAML scalar) as XML text."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _site_ports(site: YMapping) -> dict[str, str]:
+    """An include's params as a SubTree's port remapping (and its display name)."""
+    ports: dict[str, str] = {}
+    name = site.get("name")
+    if isinstance(name, YScalar) and isinstance(name.value, str):
+        ports["name"] = name.value.strip()
+    params = site.get("params")
+    for key, value in params.items if isinstance(params, YMapping) else ():
+        ref = read_data_ref(value, "")
+        if isinstance(ref, DataRef):
+            ports[str(key.value)] = f"{{{ref.text}}}"
+        elif isinstance(value, YScalar):
+            referenced = reference_name(value.value)
+            ports[str(key.value)] = (f"{{{referenced}}}" if referenced is not None
+                                     else scalar_text(value.value))
+    return ports
+
+
+def _references(body: YMapping | None) -> dict[str, str]:
+    """Parameter -> the tree parameter it references (`"${aim}"`), as written."""
+    refs: dict[str, str] = {}
+    for key, value in body.items if body is not None else ():
+        if isinstance(value, YScalar):
+            name = reference_name(value.value)
+            if name is not None:
+                refs[str(key.value)] = name
+    return refs
+
+
 def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None,
-                 subtrees: Subtrees | None = None) -> ET.Element:
+                 subtrees: Subtrees | None = None,
+                 sources: Sources | None = None) -> ET.Element:
     """The XML element of `node` and its subtree (BT.CPP 4 style: the tag is the type).
 
     Args:
@@ -119,9 +232,13 @@ def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None
         uid_of: Numbers each node (`_uid`) and names every node, as BT.CPP's Groot2
             publisher writes its tree; None for a tree file.
         subtrees: Where to put included files as `<SubTree>`s; None inlines them.
+        sources: The files as written: references and include params are kept (with
+            `subtrees`); None writes the resolved values.
     """
     node_type = registry.get(node.node_type)
     attrs: dict[str, str] = {}
+    body = sources.body(node) if sources is not None else None
+    refs = _references(body)
     if node.category is Category.LEAF:
         tag = node.node_type
         if node.name != node.node_type or uid_of is not None:  # Groot2's XML: always named
@@ -132,8 +249,11 @@ def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None
             # `{id.output}`, the entry a reader's `{from: id.output}` names.
             attrs.update({o.name: f"{{{node.node_id}.{o.name}}}" for o in node_type.outputs})
         attrs.update(_changed_params(node, node_type))
+        # A tree parameter is a blackboard entry of the (sub)tree: `{aim}`.
+        attrs.update({name: f"{{{ref}}}" for name, ref in refs.items()
+                      if name in {p.name for p in node_type.params}})
     else:
-        tag, ports = _control(node)
+        tag, ports = _control(node, refs, body)
         if node.name != tag or uid_of is not None:
             attrs["name"] = node.name
         attrs.update(ports)
@@ -142,13 +262,33 @@ def node_element(node: NodeSpec, registry: Registry, uid_of: UidOf | None = None
     if uid_of is not None:
         attrs["_uid"] = str(uid_of(node))
     element = ET.Element(tag, attrs)
-    for child in node.children:
-        built = node_element(child, registry, uid_of, subtrees)
+    written = _written_children(body) if sources is not None else []
+    for n, child in enumerate(node.children):
+        built = node_element(child, registry, uid_of, subtrees, sources)
         if subtrees is not None and child.location.file != node.location.file:
-            tree_id = subtrees.add(child.location.file, built)
-            built = ET.Element(btcpp.SUBTREE, {"ID": tree_id})
+            site = _include_site(written[n]) if n < len(written) else None
+            ports = _site_ports(site) if site is not None else {}
+            if sources is not None:
+                _own_name(built, child, sources)
+                tree_id = subtrees.add(child.location.file, built, by_file=True)
+            else:
+                tree_id = subtrees.add(child.location.file, built)
+            built = ET.Element(btcpp.SUBTREE, {"ID": tree_id, **ports})
         element.append(built)
     return element
+
+
+def _own_name(element: ET.Element, root: NodeSpec, sources: Sources) -> None:
+    """An included file's root under the name its file gives it (an include's `name`
+    goes on the `<SubTree>`)."""
+    header = sources.header(root.location.file)
+    written = header.root if header is not None else None
+    body = written.items[0][1] if isinstance(written, YMapping) and written.items else None
+    name = body.get("name") if isinstance(body, YMapping) else None
+    if isinstance(name, YScalar) and isinstance(name.value, str):
+        element.set("name", name.value.strip())
+    elif "name" in element.attrib and root.category is not Category.LEAF:
+        del element.attrib["name"]
 
 
 def _changed_params(node: NodeSpec, node_type: NodeType) -> dict[str, str]:
@@ -162,8 +302,30 @@ def _changed_params(node: NodeSpec, node_type: NodeType) -> dict[str, str]:
     return out
 
 
-def _control(node: NodeSpec) -> tuple[str, dict[str, str]]:
-    """BT.CPP's built-in for a bt-cable composite or decorator, and its ports."""
+def _control(node: NodeSpec, refs: Mapping[str, str] | None = None,
+             body: YMapping | None = None) -> tuple[str, dict[str, str]]:
+    """BT.CPP's built-in for a bt-cable composite or decorator, and its ports.
+
+    `refs` (parameter -> tree parameter) keeps `${references}`: retry's attempts and
+    repeat's count as the entry (`num_attempts="{attempts}"`), timeout's duration as
+    `_duration="{budget}"` beside the resolved `msec`; `body` (as written) keeps `vary`.
+    """
+    tag, ports = _control_ports(node)
+    refs = dict(refs or {})
+    kept = {"retry": ("attempts", "num_attempts"), "repeat": ("count", "num_cycles"),
+            "timeout": ("duration", btcpp.DURATION_ATTR)}.get(node.node_type)
+    if kept is not None and kept[0] in refs:
+        ports[kept[1]] = f"{{{refs.pop(kept[0])}}}"
+    for name, ref in refs.items():
+        log.warning("%s: %s: ${%s} is written as its value, %r (BT.CPP has no port for it)",
+                    node.location, name, ref, node.params.get(name))
+    vary = body.get("vary") if body is not None else None
+    if node.node_type == "retry" and vary is not None and btcpp.VARY_ATTR in ports:
+        ports[btcpp.VARY_ATTR] = json.dumps(plain(vary), separators=(",", ":"))
+    return tag, ports
+
+
+def _control_ports(node: NodeSpec) -> tuple[str, dict[str, str]]:
     kind, params = node.node_type, node.params
     if kind == "sequence":
         return btcpp.SEQUENCE[bool(params.get("memory", True))], {}
@@ -194,10 +356,11 @@ def _control(node: NodeSpec) -> tuple[str, dict[str, str]]:
 
 
 def tree_document(spec: TreeSpec, uid_of: UidOf | None = None,
-                  with_model: bool = True) -> ET.Element:
+                  with_model: bool = True, source: bool = False) -> ET.Element:
     """`<root BTCPP_format="4">` holding the tree (and the model unless `with_model` is
     false). Without `uid_of`, includes become `<SubTree>`s; with it (Groot2's view of a
-    running tree) they are inlined and `uid_of` numbers the nodes (`_uid`)."""
+    running tree) they are inlined and `uid_of` numbers the nodes (`_uid`). `source`
+    (no `uid_of`): keep the files' `params:`, `${references}` and include params."""
     root = ET.Element("root", {"BTCPP_format": btcpp.FORMAT, "main_tree_to_execute": spec.name})
     attrs = {"ID": spec.name}
     if spec.doc:
@@ -206,12 +369,32 @@ def tree_document(spec: TreeSpec, uid_of: UidOf | None = None,
         attrs[btcpp.AUTONOMY_ATTR] = spec.autonomy
     tree = ET.SubElement(root, "BehaviorTree", attrs)
     subtrees = Subtrees() if uid_of is None else None
-    tree.append(node_element(spec.root, spec.registry, uid_of, subtrees))
+    sources = Sources() if source and uid_of is None else None
+    tree.append(node_element(spec.root, spec.registry, uid_of, subtrees, sources))
     for tree_id, block in (subtrees.blocks.items() if subtrees is not None else ()):
         ET.SubElement(root, "BehaviorTree", {"ID": tree_id}).append(block)
     if with_model:
-        root.append(tree_nodes_model(spec.registry))
+        model = tree_nodes_model(spec.registry)
+        if sources is not None and subtrees is not None:
+            params = {spec.name: dict(spec.params)}
+            for tree_id, file in subtrees.files.items():
+                header = sources.header(file)
+                params[tree_id] = ({name: value.value for name, value in header.params.items()}
+                                   if header is not None else {})
+            for position, (tree_id, declared) in enumerate(
+                    (t, p) for t, p in params.items() if p):
+                model.insert(position, subtree_model(tree_id, declared))
+        root.append(model)
     return root
+
+
+def subtree_model(tree_id: str, params: Mapping[str, Any]) -> ET.Element:
+    """`<SubTree ID>` of the TreeNodesModel: a tree file's `params:` as its ports with
+    their defaults (as written: "9 cm")."""
+    entry = ET.Element(btcpp.SUBTREE, {"ID": tree_id})
+    for name, value in params.items():
+        ET.SubElement(entry, "input_port", {"name": name, "default": scalar_text(value)})
+    return entry
 
 
 def to_text(root: ET.Element) -> str:
@@ -221,6 +404,7 @@ def to_text(root: ET.Element) -> str:
 
 
 def export_xml(spec: TreeSpec) -> str:
-    """The tree as a BT.CPP 4 XML document, with its TreeNodesModel."""
-    return to_text(tree_document(spec))
+    """The tree file as a BT.CPP 4 XML document, with its TreeNodesModel: its params,
+    references and includes as written (see the module's doc)."""
+    return to_text(tree_document(spec, source=True))
 

@@ -2,12 +2,14 @@
 
 What converts: BT.CPP's Sequence / ReactiveSequence, Fallback / ReactiveFallback, Parallel,
 RetryUntilSuccessful, Timeout, Repeat, Inverter, ForceSuccess and ForceFailure; SubTree
-(inlined, without port remapping); and every bt-cable leaf, its ports read as the leaf's
-parameters (a bare number is SI; "9.5 cm" works too); a leaf's port set to the blackboard
-entry `{id.output}` reads that leaf's output (`{from: id.output}`), and a leaf's output
-port remapped to `{<its id>.<output>}` is how BT.CPP writes it. What does not (other
-blackboard references, scripts, nodes bt-cable lacks) is an error at the element's line
-and column.
+(an include of the file `<ID>.yaml`, its port remapping the include's params); and every
+bt-cable leaf, its ports read as the leaf's parameters (a bare number is SI; "9.5 cm"
+works too). A tree's ports in the TreeNodesModel (`<SubTree ID><input_port name
+default/>`) are its `params:`, and a port set to such an entry (`{aim}`) is the
+reference `${aim}`; otherwise a leaf's port set to the blackboard entry `{id.output}`
+reads that leaf's output (`{from: id.output}`), and a leaf's output port remapped to
+`{<its id>.<output>}` is how BT.CPP writes it. What does not (other blackboard
+references, scripts, nodes bt-cable lacks) is an error at the element's line and column.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import yaml
 from bt_cable.errors import Diagnostic, Location, ParameterError, TreeFileError
 from bt_cable.exchange import btcpp
 from bt_cable.exchange.xml_source import XmlElement, read_xml
+from bt_cable.language.loader import override_value
 from bt_cable.language.references import did_you_mean
 from bt_cable.nodes import default_registry
 from bt_cable.params import Kind, Param
@@ -48,6 +51,15 @@ class _Context:
     diagnostics: list[Diagnostic] = field(default_factory=list)
     inlining: tuple[str, ...] = ()
     converted: dict[str, dict[str, Any]] = field(default_factory=dict)
+    models: dict[str, dict[str, str]] = field(default_factory=dict)  # tree ID -> params
+    params: frozenset[str] = frozenset()  # of the tree being converted
+
+    def tree_param(self, text: str) -> str | None:
+        """The tree parameter a port's `{name}` names, or None."""
+        if len(text) >= 3 and text.startswith("{") and text.endswith("}") \
+                and text[1:-1] in self.params:
+            return text[1:-1]
+        return None
 
     def error(self, where: Location, message: str) -> None:
         self.diagnostics.append(Diagnostic(where, message))
@@ -109,7 +121,9 @@ def _main(root: XmlElement, ctx: _Context) -> str | None:
         elif element.tag == "include":
             ctx.error(element.location, "<include> of other XML files is not supported: "
                                         "put every BehaviorTree in one file")
-        elif element.tag != "TreeNodesModel":
+        elif element.tag == "TreeNodesModel":
+            _read_models(element, ctx)
+        else:
             ctx.error(element.location, f"unexpected <{element.tag}> under <root>")
     if not ctx.trees:
         if not ctx.diagnostics:
@@ -128,6 +142,22 @@ def _main(root: XmlElement, ctx: _Context) -> str | None:
     return main_id
 
 
+def _read_models(model: XmlElement, ctx: _Context) -> None:
+    """Each `<SubTree ID>` of the TreeNodesModel: that tree's params and their defaults."""
+    for entry in model.children:
+        if entry.tag != btcpp.SUBTREE:
+            continue
+        ports = ctx.models.setdefault(entry.attrs.get("ID", ""), {})
+        for port in entry.children:
+            if port.tag == "input_port" and port.attrs.get("name"):
+                if "default" not in port.attrs:
+                    ctx.error(port.location, f"<SubTree ID=\"{entry.attrs.get('ID', '')}\"> "
+                              f"port '{port.attrs['name']}' has no default: a bt-cable tree "
+                              "parameter has a value")
+                    continue
+                ports[port.attrs["name"]] = port.attrs["default"]
+
+
 def _convert(tree_id: str, ctx: _Context) -> None:
     """Convert BehaviorTree `tree_id` (and the subtrees it names) into ctx.converted."""
     tree = ctx.trees[tree_id]
@@ -135,15 +165,20 @@ def _convert(tree_id: str, ctx: _Context) -> None:
         ctx.error(tree.location, f"BehaviorTree ID \"{tree_id}\" cannot name a tree file "
                                  "(letters, digits, '_', '-' and '.' only)")
     ctx.inlining = (*ctx.inlining, tree_id)
+    outer, ctx.params = ctx.params, frozenset(ctx.models.get(tree_id, {}))
     try:
         node = _tree_root(tree, ctx)
     finally:
         ctx.inlining = ctx.inlining[:-1]
+        ctx.params = outer
     document: dict[str, Any] = {"bt_cable": 1, "name": tree_id}
     if tree.attrs.get(btcpp.DOC_ATTR):
         document["doc"] = tree.attrs[btcpp.DOC_ATTR]
     if tree.attrs.get(btcpp.AUTONOMY_ATTR):
         document["autonomy"] = tree.attrs[btcpp.AUTONOMY_ATTR]
+    if ctx.models.get(tree_id):
+        document["params"] = {name: override_value(text)
+                              for name, text in ctx.models[tree_id].items()}
     document["root"] = node
     ctx.converted[tree_id] = document
 
@@ -172,7 +207,9 @@ def _node(element: XmlElement, ctx: _Context) -> dict[str, Any] | str | None:
                                         "bt-cable equivalent")
             ok = False
         elif len(value) >= 3 and value.startswith("{") and value.endswith("}") \
-                and name != btcpp.VARY_ATTR and not _is_leaf(tag, ctx):
+                and name != btcpp.VARY_ATTR and not _is_leaf(tag, ctx) \
+                and ctx.tree_param(value) is None \
+                and not (tag == btcpp.SUBTREE and _ENTRY.fullmatch(value)):
             ctx.error(element.location, f"<{tag}> {name}=\"{value}\": blackboard references "
                                         "have no bt-cable equivalent (write the value)")
             ok = False
@@ -203,11 +240,23 @@ def _node(element: XmlElement, ctx: _Context) -> dict[str, Any] | str | None:
 
 def _subtree(element: XmlElement, attrs: dict[str, str], ctx: _Context) -> dict[str, Any] | None:
     tree_id = attrs.pop("ID", "")
-    attrs.pop("name", None)
-    if attrs:
+    name = attrs.pop("name", None)
+    declared = ctx.models.get(tree_id, {})
+    undeclared = [port for port in attrs if port not in declared]
+    if undeclared:
         ctx.error(element.location, f"<SubTree ID=\"{tree_id}\"> remaps ports "
-                                    f"({', '.join(attrs)}): bt-cable subtrees have no blackboard")
+                                    f"({', '.join(undeclared)}) that its TreeNodesModel does not "
+                                    "declare: a bt-cable include sets only the tree's params")
         return None
+    params: dict[str, Any] = {}
+    for port, text in attrs.items():
+        param, entry = ctx.tree_param(text), _ENTRY.fullmatch(text)
+        if param is not None:
+            params[port] = f"${{{param}}}"
+        elif entry is not None:
+            params[port] = {"from": f"{entry.group(1)}.{entry.group(2)}"}
+        else:
+            params[port] = override_value(text)
     tree = ctx.trees.get(tree_id)
     if tree is None:
         ctx.error(element.location, f"<SubTree ID=\"{tree_id}\">: no BehaviorTree has that "
@@ -219,7 +268,12 @@ def _subtree(element: XmlElement, attrs: dict[str, str], ctx: _Context) -> dict[
         return None
     if tree_id not in ctx.converted:
         _convert(tree_id, ctx)
-    return {"include": {"file": f"{tree_id}.yaml"}}
+    include: dict[str, Any] = {"file": f"{tree_id}.yaml"}
+    if params:
+        include["params"] = params
+    if name is not None and name != btcpp.SUBTREE:
+        include["name"] = name
+    return {"include": include}
 
 
 def _header(attrs: dict[str, str], tag: str) -> dict[str, Any]:
@@ -275,12 +329,9 @@ def _control(tag: str, element: XmlElement, attrs: dict[str, str],
             return None
     elif tag == btcpp.RETRY:
         kind = "retry"
-        attempts = _int_port(attrs, "num_attempts", None, where, tag, ctx)
+        attempts = _count_port(attrs, "num_attempts", where, tag, ctx,
+                               "bt-cable retries a bounded number of times (1 or more)")
         if attempts is None:
-            return None
-        if attempts < 1:
-            ctx.error(where, f"<{tag} num_attempts=\"{attempts}\">: bt-cable retries a "
-                             "bounded number of times (1 or more)")
             return None
         body["attempts"] = attempts
         vary = attrs.pop(btcpp.VARY_ATTR, None)
@@ -296,19 +347,20 @@ def _control(tag: str, element: XmlElement, attrs: dict[str, str],
         exact = attrs.pop(btcpp.DURATION_ATTR, None)
         if msec is None:
             return None
-        try:
-            body["duration"] = float(exact) if exact is not None else msec / 1000.0
-        except ValueError:
-            ctx.error(where, f"<{tag}> {btcpp.DURATION_ATTR}=\"{exact}\": not a number")
-            return None
+        param = ctx.tree_param(exact or "")
+        if param is not None:  # `_duration="{budget}"`: the tree parameter
+            body["duration"] = f"${{{param}}}"
+        else:
+            try:
+                body["duration"] = float(exact) if exact is not None else msec / 1000.0
+            except ValueError:
+                ctx.error(where, f"<{tag}> {btcpp.DURATION_ATTR}=\"{exact}\": not a number")
+                return None
     elif tag == btcpp.REPEAT:
         kind = "repeat"
-        count = _int_port(attrs, "num_cycles", None, where, tag, ctx)
+        count = _count_port(attrs, "num_cycles", where, tag, ctx,
+                            "bt-cable repeats a bounded number of times (1 or more)")
         if count is None:
-            return None
-        if count < 1:
-            ctx.error(where, f"<{tag} num_cycles=\"{count}\">: bt-cable repeats a bounded "
-                             "number of times (1 or more)")
             return None
         body["count"] = count
     else:
@@ -329,11 +381,28 @@ def _int_port(attrs: dict[str, str], name: str, default: int | None, where: Loca
         if default is None:
             ctx.error(where, f"<{tag}> needs the port {name}")
         return default
+    if ctx.tree_param(text) is not None:
+        ctx.error(where, f"<{tag} {name}=\"{text}\">: bt-cable takes a number here")
+        return None
     try:
         return int(text)
     except ValueError:
         ctx.error(where, f"<{tag} {name}=\"{text}\">: expected an integer")
         return None
+
+
+def _count_port(attrs: dict[str, str], name: str, where: Location, tag: str,
+                ctx: _Context, bounded: str) -> int | str | None:
+    """A required count port (1 or more), or the tree parameter `{name}` it reads."""
+    param = ctx.tree_param(attrs.get(name, ""))
+    if param is not None:
+        del attrs[name]
+        return f"${{{param}}}"
+    count = _int_port(attrs, name, None, where, tag, ctx)
+    if count is not None and count < 1:
+        ctx.error(where, f"<{tag} {name}=\"{count}\">: {bounded}")
+        return None
+    return count
 
 
 def _no_other_ports(attrs: dict[str, str], where: Location, tag: str, ctx: _Context) -> bool:
@@ -367,6 +436,10 @@ def _leaf(tag: str, element: XmlElement, attrs: dict[str, str],
                           f"writes it to {{<the leaf's _id>.{name}}} only"
                           + ("" if "id" in body else " (this leaf has no _id)"))
                 ok = False
+            continue
+        tree_ref = ctx.tree_param(text) if name in declared else None
+        if tree_ref is not None:  # the tree parameter: `${aim}`
+            body[name] = f"${{{tree_ref}}}"
             continue
         entry = _ENTRY.fullmatch(text) if name in declared else None
         if entry is not None:

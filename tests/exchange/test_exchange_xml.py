@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -11,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from bt_cable.cli.bt_run import main
 from bt_cable.language import NodeSpec, load_tree
@@ -31,13 +33,81 @@ def export(tree: Path, out: Path) -> Path:
     return out
 
 
+def as_written(path: Path) -> dict[str, Any]:
+    """A tree file and the files it includes, unresolved: per file (by stem) its
+    `params:`, each `${reference}` with the key it is written under, and each include's
+    file and params."""
+    files: dict[str, Any] = {}
+
+    def visit(file: Path) -> None:
+        document = yaml.safe_load(file.read_text())
+        refs: list[tuple[str, str]] = []
+        includes: list[tuple[str, Any]] = []
+
+        def walk(node: Any) -> None:
+            if isinstance(node, dict):
+                for key, value in node.items():
+                    if key == "include":
+                        includes.append((Path(value["file"]).stem, value.get("params", {})))
+                        if Path(value["file"]).stem not in files:
+                            visit(file.parent / value["file"])
+                    elif isinstance(value, str) and "${" in value:
+                        refs.append((str(key), value))
+                    else:
+                        walk(value)
+            elif isinstance(node, list):
+                for item in node:
+                    walk(item)
+
+        files[file.stem] = None  # visiting
+        walk(document["root"])
+        files[file.stem] = {"params": document.get("params", {}), "refs": sorted(refs),
+                            "includes": sorted(includes, key=repr)}
+
+    visit(path)
+    main_stem = path.stem
+    return {"main" if stem == main_stem else stem: v for stem, v in files.items()}
+
+
 @pytest.mark.parametrize("tree", TREES, ids=[t.stem for t in TREES])
 def test_yaml_to_xml_to_yaml_gives_the_same_tree(tree: Path, tmp_path: Path) -> None:
+    """The same tree resolved, and the same as written: params, references, includes."""
     xml = export(tree, tmp_path / "tree.xml")
     assert main(["--import-xml", str(xml), "--out", str(tmp_path / "back.yaml")]) == 0
     before, after = load_tree(tree), load_tree(tmp_path / "back.yaml")
     assert normal(after.root) == normal(before.root)
     assert (after.name, after.doc, after.autonomy) == (before.name, before.doc, before.autonomy)
+    written, back = as_written(tree), as_written(tmp_path / "back.yaml")
+    assert back == written
+    assert any(f["refs"] for f in written.values())  # every tree in trees/ references params
+
+
+def test_a_set_override_reaches_the_leaves_of_the_imported_tree(tmp_path: Path) -> None:
+    """References survive as references: an override of the imported tree's parameter
+    changes every leaf that reads it, inside the included file too."""
+    full = next(t for t in TREES if t.stem == "full_task")
+    xml = export(full, tmp_path / "full.xml")
+    assert main(["--import-xml", str(xml), "--out", str(tmp_path / "main.yaml")]) == 0
+    for path in (full, tmp_path / "main.yaml"):
+        spec = load_tree(path, {"open.angle": "35 deg", "clearance.width": "2 cm"})
+        opens = [n.params["angle"] for n in spec.root.walk() if n.node_type == "Open"
+                 and n.name == "Open"]
+        widths = [n.params["region_width"] for n in spec.root.walk()
+                  if n.node_type == "IsPortClear"]
+        assert opens and all(a == pytest.approx(math.radians(35)) for a in opens)
+        assert len(widths) == 3 and widths == pytest.approx([0.02] * 3)
+
+
+def test_tree_params_are_subtree_models_and_blackboard_entries(tmp_path: Path) -> None:
+    full = next(t for t in TREES if t.stem == "full_task")
+    root = ET.parse(export(full, tmp_path / "full.xml")).getroot()
+    models = {m.get("ID"): {p.get("name"): p.get("default") for p in m.iter("input_port")}
+              for m in root.iterfind("TreeNodesModel/SubTree")}
+    assert models["full_task"]["open.angle"] == "40 deg"
+    assert models["p4_empty"]["aim"] == "9 cm"
+    sub = next(root.iter("SubTree"))
+    assert (sub.get("ID"), sub.get("open.angle")) == ("p4_empty", "{open.angle}")
+    assert next(root.iter("MoveToPort")).get("aim_distance") == "{aim}"
 
 
 def test_data_between_leaves_is_a_blackboard_entry_both_ways(tmp_path: Path) -> None:
@@ -108,7 +178,8 @@ def test_the_model_declares_every_leaf_with_typed_ports(tmp_path: Path) -> None:
     model = root.find("TreeNodesModel")
     assert model is not None
     leaves = [t for t in default_registry() if t.category is Category.LEAF]
-    assert sorted(e.get("ID") for e in model) == sorted(t.name for t in leaves)
+    assert sorted(e.get("ID") for e in model if e.tag != "SubTree") == \
+        sorted(t.name for t in leaves)
     insert = model.find("Action[@ID='Insert']")
     depth = insert.find("input_port[@name='depth']") if insert is not None else None
     assert depth is not None and depth.get("type") == "double"
@@ -179,7 +250,7 @@ def test_btview_draws_every_exported_tree_with_all_its_nodes(tree: Path, tmp_pat
                            capture_output=True, text=True, timeout=120, check=True).stdout
     spec = load_tree(tree)
     nodes = list(spec.root.walk())
-    subtrees = len(ET.parse(xml).getroot().findall(".//SubTree"))
+    subtrees = len(ET.parse(xml).getroot().findall("BehaviorTree//SubTree"))
     header = re.search(r"(\d+) nodes", shown)
     assert header is not None and int(header.group(1)) == len(nodes) + subtrees
     for node in nodes:
@@ -229,6 +300,12 @@ def test_behaviortree_cpp_builds_every_exported_tree(tree: Path, tmp_path: Path)
     for name in sorted(leaves):
         factory.register_simple_action(name, succeed)
     built = factory.create_tree_from_text(ET.tostring(root, encoding="unicode"))
+    # The main tree's parameters are the application's to set (BT.CPP applies a subtree
+    # model's defaults to SubTrees only): retry's `num_attempts="{attempts}"` reads one.
+    board = built.root_blackboard()
+    for port in root.iterfind(f"TreeNodesModel/SubTree[@ID='{root.get('main_tree_to_execute')}']"
+                              "/input_port"):
+        board.set_string(str(port.get("name")), str(port.get("default")))
     spec = load_tree(tree)
     assert built.root_node().name() == spec.root.name
     status = built.tick_while_running()
