@@ -130,8 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--groot2", type=_tcp_port, nargs="?", const=GROOT2_PORT, metavar="PORT",
                      help="publish the running tree over Groot2's protocol (BT.CPP's "
                           f"Groot2Publisher) on PORT and PORT+1 (default {GROOT2_PORT}), for "
-                          "Groot2 or btview; PORT only when it is a number (--groot2 TREE "
-                          "reads TREE as a tree file)")
+                          "Groot2 or btview; PORT only when the next word starts with a digit "
+                          "(--groot2 TREE reads TREE as a tree file)")
     run.add_argument("--groot2-host", metavar="ADDRESS",
                      help=f"interface the Groot2 publisher binds (default {GROOT2_HOST}, this "
                           "machine only; '*' for every interface, as BT.CPP binds)")
@@ -207,18 +207,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def optional_ports(argv: Sequence[str]) -> list[str]:
     """`argv` with `--groot2` / `--view` given their default port where the word after
-    them is no number (argparse would read a tree file there as the port)."""
+    them does not start with a digit (argparse would read a tree file there as the
+    port); a word that does is the port, checked ("0.0.0.0:8000" is refused)."""
     out = list(argv)
     for n, word in enumerate(out):
         if word == "--":
             break
-        if word in OPTIONAL_PORTS and (n + 1 == len(out) or not _is_number(out[n + 1])):
+        if word in OPTIONAL_PORTS and (n + 1 == len(out) or not out[n + 1][:1].isdigit()):
             out[n] = f"{word}={OPTIONAL_PORTS[word]}"
     return out
-
-
-def _is_number(word: str) -> bool:
-    return word.lstrip("+-").isdigit()
 
 
 def _error(message: str, status: int) -> int:
