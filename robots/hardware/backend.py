@@ -46,10 +46,11 @@ OWN_CABLE_COUNTED = ("counted as occlusion: the colour segmentation cannot tell 
 #: Keys of `BackendOptions.extra` the hardware backend accepts.
 EXTRA_KEYS = ("cell_config", "dry_run")
 
-#: Kinds of arm fault that end the run (the link to the controller is gone, or the
-#: controller stopped for safety); the others are the running leaf's to report.
-CELL_FAULTS = frozenset({FaultKind.LOST_LINK, FaultKind.STALE_DATA, FaultKind.COMMAND_TIMEOUT,
-                         FaultKind.EMERGENCY_STOP, FaultKind.WATCHDOG, FaultKind.SERVO_THREAD})
+#: Kinds of arm fault that end the run: an emergency stop (only a person can clear it)
+#: and an error in the arm driver's own servo thread. The others, a lost link and an
+#: RTDE watchdog stop included, are the running leaf's to report: a `RecoverArm` can
+#: bring the arm back (`UrRtdeArm.recover` reconnects), and a tree without one fails.
+CELL_FAULTS = frozenset({FaultKind.EMERGENCY_STOP, FaultKind.SERVO_THREAD})
 
 
 class WallClock(Clock):
@@ -175,10 +176,11 @@ class HardwareCell(Cell):
         self._deadline = deadline
 
     def health(self) -> Fault | None:
-        """A lost link to an arm, the gripper or the servo, or an e-stop, ends the run.
+        """A lost link to the gripper or the servo, or an arm's e-stop, ends the run.
 
-        An arm's other faults (protective stop, IK, safety envelope) are the running
-        leaf's to report.
+        An arm's other faults (a lost link, stale data, a command timeout, an RTDE
+        watchdog stop, a protective stop, IK, safety envelope) are the running leaf's
+        to report, and `RecoverArm` may clear them.
         """
         if self._fault is not None:
             return self._fault

@@ -67,9 +67,12 @@ _PROGRAM_RUNNING_BIT = 1 << 1
 
 
 
-#: Faults after which the controller cannot be commanded.
+#: Faults after which the controller cannot be commanded until `recover()` reconnects.
 _UNREACHABLE_FAULTS = frozenset({FaultKind.LOST_LINK, FaultKind.STALE_DATA,
                                  FaultKind.COMMAND_TIMEOUT})
+
+#: How long after a failed reconnect attempt `recover()` starts the next one [s].
+_RECONNECT_RETRY_S = 0.5
 
 #: How long past `protective_unlock_delay` a refused unlock is asked again before
 #: `recover()` gives up [s]: the controller counts its own 5 s from the stop's occurrence,
@@ -136,6 +139,9 @@ class UrArmConfig:
         protective_unlock_delay: `recover()` unlocks a protective stop this long after
             the arm saw it, on the controller's clock [s] (UR controllers refuse before
             5 s).
+        reconnect_timeout: After a lost link, `recover()` tries to reconnect for this
+            long before it gives up [s]; a re-uploaded control script has as long to
+            start.
     """
 
     name: str
@@ -155,6 +161,7 @@ class UrArmConfig:
     connect_timeout: float = 10.0
     command_timeout: float = 0.5
     protective_unlock_delay: float = 5.0
+    reconnect_timeout: float = 10.0
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -167,7 +174,8 @@ class UrArmConfig:
                 raise ConfigurationError(f"UrArmConfig {self.name}: {what} must be a Pose, got "
                                          f"{type(getattr(self, what)).__name__}")
         positive = ("frequency_hz", "stale_timeout", "watchdog_min_hz", "stop_deceleration",
-                    "connect_timeout", "command_timeout", "protective_unlock_delay")
+                    "connect_timeout", "command_timeout", "protective_unlock_delay",
+                    "reconnect_timeout")
         for what in positive:
             value = getattr(self, what)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
@@ -234,6 +242,14 @@ def default_dashboard_factory(config: UrArmConfig) -> Any:
     client = dashboard_client.DashboardClient(config.host)
     client.connect()
     return client
+
+
+@dataclass
+class _ReconnectJob:
+    """One reconnect attempt of `recover()`, in its own thread."""
+
+    thread: threading.Thread | None = None
+    error: Exception | None = None
 
 
 @dataclass(frozen=True)
@@ -317,6 +333,10 @@ class UrRtdeArm(Arm):
         self._fault_controller_time = 0.0  # controller timestamp when the fault latched
         self._watchdog_pending = False  # a re-uploaded script still needs its watchdog
         self._watchdog_refusals = 0
+        self._script_uploaded_at: float | None = None  # monotonic time of recover()'s upload
+        self._reconnect_job: _ReconnectJob | None = None  # a reconnect thread and its result
+        self._reconnect_since: float | None = None  # monotonic start of the reconnect attempts
+        self._reconnect_next = 0.0  # monotonic time of the next attempt
         self._dashboard_factory = dashboard_factory or default_dashboard_factory
         self._dashboard: Any = None
         self.commands_sent = 0
@@ -371,8 +391,9 @@ class UrRtdeArm(Arm):
                     f"at {ts})", arm=self.name, host=self.config.host, step="first data")
             time.sleep(0.005)
 
-    def _measure(self, ts: float, q: Array) -> _Snapshot:
-        pose = self._ik.fk(q)  # the servo thread's own model (the constructor's before it)
+    def _measure(self, ts: float, q: Array, pose: Pose | None = None) -> _Snapshot:
+        if pose is None:
+            pose = self._ik.fk(q)  # the servo thread's own model (the constructor's before it)
         force = np.asarray(self._receive.getActualTCPForce(), dtype=float)
         # actual_TCP_force is in the base axes at the TCP: rotate into the tool axes.
         R_base_tool = self._R_base_world @ pose.rotation
@@ -428,6 +449,15 @@ class UrRtdeArm(Arm):
                 self._closed = False
                 return
             self._thread = None
+        job = self._reconnect_job
+        if job is not None and job.thread is not None:
+            job.thread.join(timeout=_CLOSE_JOIN_TIMEOUT)
+            if job.thread.is_alive():  # inside ur_rtde's reconnect: the same use after free
+                log.error("%s: reconnect still blocked after %.0f s; leaving the connection "
+                          "open (close() again once it returns)", self.name, _CLOSE_JOIN_TIMEOUT)
+                self._closed = False
+                return
+            self._reconnect_job = None
         healthy = self._motion.fault is None
         if healthy and self._control is not None:
             try:
@@ -605,20 +635,28 @@ class UrRtdeArm(Arm):
             self._q_cmd = self._snapshot.q.copy()
             self._q_prev_cmd = self._q_cmd.copy()
             self._last_ts_change = time.monotonic()
+            self._script_uploaded_at = None
 
     def recover(self) -> bool:
         """Bring the arm back after a fault, one step per call (see `Arm.recover`).
 
         A protective stop is unlocked over the dashboard once `protective_unlock_delay`
         has passed since it happened; a stopped control script (after the unlock, or
-        after the RTDE watchdog fired) is uploaded again and the watchdog set again;
-        then the fault is cleared and the arm holds where it is. Each call does at most
-        one of these and returns False until the arm is ready.
+        after the RTDE watchdog fired) is uploaded again and the watchdog set again.
+        After a lost link, stale data or a command timeout, a reconnect runs in a
+        thread of its own (the tick never waits on the network): it waits for the servo
+        thread's blocked call to return, reconnects the receive and control interfaces
+        (ur_rtde's `reconnect()`, which uploads the control script again when it no
+        longer runs), sets the watchdog and waits for fresh data; a failed attempt is
+        repeated every 0.5 s for up to `reconnect_timeout`. Then the fault is cleared
+        and the arm holds where it is measured to be: the next command starts from the
+        measured pose, not from the last setpoint before the fault. Each call does at
+        most one step and returns False until the arm is ready.
 
         Raises:
             RecoveryError: An emergency stop (a person must release it and power the arm
-                on at the pendant), a lost link, stale data or a command timeout (the
-                connection is gone: restart the run), or a step the controller refused.
+                on at the pendant), a controller that could not be reached again within
+                `reconnect_timeout`, or a step the controller refused.
         """
         fault = self._motion.fault
         if fault is None:
@@ -629,9 +667,7 @@ class UrRtdeArm(Arm):
                                 f"on and release the brakes at the pendant, then restart the "
                                 f"run")
         if fault.kind in _UNREACHABLE_FAULTS:
-            raise RecoveryError(f"{where}: {fault.reason}: the controller connection is "
-                                f"gone; check the cable and the controller, then restart the "
-                                f"run")
+            return self._recover_link(where, fault)
         rc = self._receive
         try:
             if rc.isEmergencyStopped():
@@ -654,13 +690,22 @@ class UrRtdeArm(Arm):
                 log.info("%s: protective stop unlocked", self.name)
                 return False  # the unlock shows in the next data packages
             if not int(rc.getRobotStatus()) & _PROGRAM_RUNNING_BIT:
+                uploaded_at = self._script_uploaded_at
+                if uploaded_at is not None:
+                    # Uploaded on an earlier call: give it time to start, never upload twice.
+                    if time.monotonic() - uploaded_at < self.config.reconnect_timeout:
+                        return False
+                    raise RecoveryError(f"{where}: the control script did not start within "
+                                        f"{self.config.reconnect_timeout:g} s of its upload")
                 with self._control_lock:  # the servo thread may still send its stops
                     uploaded = self._control.reuploadScript()
                 if not uploaded:
                     raise RecoveryError(f"{where}: the control script did not start again")
+                self._script_uploaded_at = time.monotonic()
                 self._watchdog_pending = True
                 self._watchdog_refusals = 0
                 return False
+            self._script_uploaded_at = None
             if self._watchdog_pending:  # a new script: its RTDE watchdog is set again
                 with self._control_lock:
                     watchdog_set = self._control.setWatchdog(self.config.watchdog_min_hz)
@@ -681,6 +726,144 @@ class UrRtdeArm(Arm):
         log.info("%s: recovered from: %s", self.name, fault.reason)
         self.clear_fault()
         return True
+
+    def _recover_link(self, where: str, fault: Fault) -> bool:
+        """One step of recovering from a lost link: start, poll or conclude a reconnect."""
+        if self._thread is not None and not self._faulted_handled:
+            return False  # the servo thread has not seen the fault yet: it may still read
+        now = time.monotonic()
+        if self._reconnect_since is None:
+            self._reconnect_since = now
+        waited = now - self._reconnect_since
+        job = self._reconnect_job
+        if job is None:
+            if now < self._reconnect_next:
+                return False
+            job = _ReconnectJob()
+            job.thread = threading.Thread(target=self._reconnect_worker, args=(job,),
+                                          daemon=True, name=f"ur-reconnect-{self.name}")
+            self._reconnect_job = job
+            job.thread.start()
+            return False
+        if job.thread is not None and job.thread.is_alive():
+            if waited > self.config.reconnect_timeout + _CLOSE_JOIN_TIMEOUT:
+                raise RecoveryError(f"{where}: {fault.reason}: reconnecting has been blocked "
+                                    f"in ur_rtde for {waited:.0f} s; check the cable and the "
+                                    f"controller, then restart the run")
+            return False
+        self._reconnect_job = None
+        if isinstance(job.error, RecoveryError):
+            self._reconnect_since = None
+            raise job.error
+        if job.error is not None:
+            if waited < self.config.reconnect_timeout:
+                self._reconnect_next = now + _RECONNECT_RETRY_S
+                log.info("%s: reconnect failed, trying again: %s", self.name, job.error)
+                return False
+            self._reconnect_since = None
+            raise RecoveryError(f"{where}: {fault.reason}: could not reconnect within "
+                                f"{self.config.reconnect_timeout:g} s ({job.error}); check "
+                                f"the cable and the controller, then recover again or "
+                                f"restart the run")
+        self._reconnect_since = None
+        if self._motion.fault is not None:  # a protective stop met on reconnecting
+            return False
+        log.info("%s: reconnected after: %s", self.name, fault.reason)
+        return True
+
+    def _reconnect_worker(self, job: _ReconnectJob) -> None:
+        """The reconnect thread: reconnects, then clears the fault (or keeps the error).
+
+        The fault is cleared here, right after the watchdog is set, so that the servo
+        thread kicks the new watchdog at once rather than at the tree's next tick.
+        """
+        try:
+            snapshot, protective_stopped = self._reconnect()
+        except Exception as exc:  # ur_rtde raises RuntimeError while the link is down
+            job.error = exc
+            return
+        self._snapshot = snapshot  # the servo thread does not measure while link-faulted
+        self._last_ts = snapshot.controller_time
+        if protective_stopped:
+            # The controller stopped for safety meanwhile: that fault is now the one to
+            # clear (its unlock waits the controller's 5 s).
+            with self._lock:
+                self._motion.clear_fault()
+                self._motion.latch(Fault(FaultKind.PROTECTIVE_STOP, "protective stop",
+                                         {"time": self.clock.now()}))
+                self._fault_controller_time = snapshot.controller_time
+            log.warning("%s: reconnected to a protective stop", self.name)
+            return
+        self.clear_fault()
+
+    def _reconnect(self) -> tuple[_Snapshot, bool]:
+        """Reconnect both interfaces, restart the script and its watchdog, read fresh data.
+
+        Runs with the control interface to itself: the lock waits out a call of the
+        servo thread that is still blocked, and the servo thread sends nothing while the
+        fault is latched (nor reads the receive interface). Returns the fresh
+        measurement and whether the controller is in a protective stop.
+        """
+        rc, ctl, cfg = self._receive, self._control, self.config
+        where = f"{self.name} ({cfg.host})"
+        with self._control_lock:
+            if rc.isConnected():
+                # Connected but stale: a fresh session. (ur_rtde 1.6.5's reconnect() over a
+                # live receive interface crashes the process.)
+                rc.disconnect()
+            if not rc.reconnect():
+                raise ArmConnectionError("the receive interface did not reconnect", arm=self.name,
+                                         host=cfg.host, step="reconnect receive interface")
+            if not ctl.isConnected() and not ctl.reconnect():
+                raise ArmConnectionError("the control interface did not reconnect", arm=self.name,
+                                         host=cfg.host, step="reconnect control interface")
+            deadline = time.monotonic() + cfg.reconnect_timeout
+            uploaded = False
+            while True:
+                if rc.isEmergencyStopped():
+                    raise RecoveryError(f"{where}: emergency stop pressed while the link was "
+                                        f"down: release it at the pendant, then restart the run")
+                if rc.isProtectiveStopped():
+                    return self._fresh_snapshot(deadline), True
+                if int(rc.getRobotStatus()) & _PROGRAM_RUNNING_BIT:
+                    break
+                if not uploaded:  # ur_rtde's reconnect found the script running, then it stopped
+                    if not ctl.reuploadScript():
+                        raise ArmConnectionError("the control script did not start again",
+                                                 arm=self.name, host=cfg.host, step="upload")
+                    uploaded = True
+                if time.monotonic() > deadline:
+                    raise ArmConnectionError(f"the control script did not start within "
+                                             f"{cfg.reconnect_timeout:g} s", arm=self.name,
+                                             host=cfg.host, step="script")
+                time.sleep(0.01)
+            snapshot = self._fresh_snapshot(deadline)
+            for attempt in range(1, _WATCHDOG_ATTEMPTS + 1):
+                if ctl.setWatchdog(cfg.watchdog_min_hz):
+                    break
+                if attempt == _WATCHDOG_ATTEMPTS:
+                    raise ArmConnectionError(f"the controller refused setWatchdog {attempt} "
+                                             f"times after reconnecting", arm=self.name,
+                                             host=cfg.host, step="watchdog")
+                time.sleep(0.05)
+        return snapshot, False
+
+    def _fresh_snapshot(self, deadline: float) -> _Snapshot:
+        """The first data package newer than the one read now (by `deadline`)."""
+        rc = self._receive
+        first = float(rc.getTimestamp())
+        while True:
+            ts = float(rc.getTimestamp())
+            q = np.asarray(rc.getActualQ(), dtype=float)
+            if ts != first and q.shape == (6,) and np.all(np.isfinite(q)):
+                with self._fk_lock:  # the servo thread's own model is not this thread's
+                    pose = self._ik_offline.fk(q)
+                return self._measure(ts, q, pose)
+            if time.monotonic() > deadline:
+                raise ArmConnectionError(f"no fresh data after reconnecting (timestamp stuck "
+                                         f"at {ts})", arm=self.name, host=self.config.host,
+                                         step="fresh data")
+            time.sleep(0.005)
 
     def servo_cycle(self) -> None:
         """Run one servo cycle now (what the servo thread does every period)."""

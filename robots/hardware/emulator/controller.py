@@ -44,6 +44,9 @@ class UrControllerEmulator:
             a pulled cable looks to the client), then listen again. The emulated
             control script keeps running: a running speedL continues unless the RTDE
             watchdog is set.
+        `drop_inputs(True)`: discard the clients' input data packages while the data
+            packages still go out (a PC that stops talking, a one-way link): with the RTDE
+            watchdog set, it stops the control script.
         `freeze_data(True)`: keep sending data packages, all with the same content (the
             timestamp stops advancing).
         `protective_stop()`, `emergency_stop()`: the safety system stops the arm.
@@ -218,6 +221,12 @@ class UrControllerEmulator:
             self._listen()
             with self.model.lock:
                 self.model.log("link", "restored")
+
+    def drop_inputs(self, dropped: bool = True) -> None:
+        """Discard every input data package from the clients (or take them again)."""
+        self.rtde.inputs_dropped = dropped
+        with self.model.lock:
+            self.model.log("link", "inputs dropped" if dropped else "inputs taken")
 
     def freeze_data(self, frozen: bool = True) -> None:
         """Repeat the last data package to every client (stale timestamps), or stop that."""

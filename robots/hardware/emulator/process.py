@@ -25,7 +25,7 @@ Array = npt.NDArray[np.float64]
 
 _ALLOWED = frozenset({
     "joint_positions", "joint_velocities", "controller_time", "events", "wait_for",
-    "drop_link", "restore_link", "freeze_data", "protective_stop", "emergency_stop",
+    "drop_link", "restore_link", "drop_inputs", "freeze_data", "protective_stop", "emergency_stop",
     "hang_script", "set_external_wrench", "set_joint_positions", "motion_state",
     "program_running_now", "dashboard_commands", "programs_received", "unlock",
 })

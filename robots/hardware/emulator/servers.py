@@ -141,6 +141,7 @@ class RtdeServer(_Server):
         self._step = 0
         self.frozen: dict[socket.socket, bytes] | None = None
         self.silent = False
+        self.inputs_dropped = False  # input data packages are discarded (outputs still flow)
 
     def serve(self, client: socket.socket) -> None:
         state = _RtdeClient(client)
@@ -212,7 +213,7 @@ class RtdeServer(_Server):
             if not payload:
                 return None
             in_recipe = state.inputs.get(payload[0])
-            if in_recipe is None or self.silent:
+            if in_recipe is None or self.silent or self.inputs_dropped:
                 return None
             if len(payload) - 1 != in_recipe.fmt.size:
                 log.warning("rtde: input package for recipe %d has %d bytes, expected %d: "

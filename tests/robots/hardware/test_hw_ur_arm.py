@@ -316,18 +316,92 @@ def test_recover_restarts_a_stopped_script_and_clears_software_faults() -> None:
     assert control.calls.count("reuploadScript") == 1
 
 
-@pytest.mark.parametrize(("inject", "message"), [
-    (lambda r: setattr(r, "emergency", True), "release the e-stop"),
-    (lambda r: setattr(r, "connected", False), "the controller connection is gone"),
-])
-def test_recover_refuses_what_software_cannot_clear(inject: object, message: str) -> None:
-    arm, _, receive, clock = make_arm()
+def test_recover_refuses_an_emergency_stop() -> None:
+    arm, control, receive, clock = make_arm()
     run(arm, clock, 0.01)
-    inject(receive)  # type: ignore[operator]
+    receive.emergency = True
     run(arm, clock, 0.01)
-    with pytest.raises(RecoveryError, match=message):
+    with pytest.raises(RecoveryError, match="release the e-stop"):
         arm.recover()
-    assert arm.fault() is not None
+    assert arm.fault() is not None and arm.fault().kind is FaultKind.EMERGENCY_STOP
+    assert "reconnect" not in control.calls and "reuploadScript" not in control.calls
+
+
+def recover_link(arm: UrRtdeArm, clock: ManualClock, limit: float = 20.0) -> int:
+    """Call recover() until ready, waiting on the reconnect thread in between."""
+    calls = 0
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        calls += 1
+        if arm.recover():
+            return calls
+        job = arm._reconnect_job
+        if job is not None and job.thread is not None:
+            job.thread.join(limit)
+        else:
+            run(arm, clock, 0.004)
+            time.sleep(0.01)  # between reconnect attempts (0.5 s apart)
+    raise AssertionError(f"not recovered after {calls} calls: {arm.fault()}")
+
+
+def test_recover_reconnects_after_a_lost_link_and_holds_the_measured_pose() -> None:
+    arm, control, receive, clock = make_arm()
+    arm.servo_twist(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.02)
+    receive.connected = control.connected = False  # the cable is pulled
+    receive.program_running = False  # the controller's watchdog stopped the script
+    run(arm, clock, 0.01)
+    fault = arm.fault()
+    assert fault is not None and fault.kind is FaultKind.LOST_LINK
+    sent = len(control.servo_q)
+    # Meanwhile the arm coasted (or the controller restarted) elsewhere.
+    moved = Q_HOME + np.array([0.02, -0.01, 0.0, 0.0, 0.0, 0.01])
+    control.servo_q.append(list(moved))
+    recover_link(arm, clock)
+    assert receive.reconnects == 1 and control.calls.count("reconnect") == 1
+    assert control.watchdog_hz == 2.0 and arm.fault() is None
+    assert arm.motion_state() is MotionState.IDLE
+    run(arm, clock, 0.01)
+    # No jump: the stream restarts at the measured joints, not the last setpoint.
+    assert np.allclose(control.servo_q[sent + 1], moved)
+    arm.servo_twist(np.array([0.0, 0.02, 0.0, 0.0, 0.0, 0.0]))
+    run(arm, clock, 0.02)
+    step = np.abs(np.diff(np.array(control.servo_q[sent + 1:]), axis=0)).max()
+    assert step < 0.01 and arm.fault() is None  # streaming again, in small steps
+    arm.close()
+    assert "stopScript" in control.calls  # healthy again: the script is ended on close
+
+
+def test_recover_keeps_trying_an_unreachable_controller_then_says_so() -> None:
+    arm, control, receive, clock = make_arm(reconnect_timeout=1.0)
+    run(arm, clock, 0.01)
+    receive.connected = control.connected = False
+    receive.reachable = False
+    run(arm, clock, 0.01)
+    assert arm.fault() is not None and arm.fault().kind is FaultKind.LOST_LINK
+    with pytest.raises(RecoveryError, match=r"could not reconnect within 1 s \(.*Could not "
+                                            r"connect.*check the cable"):
+        recover_link(arm, clock)
+    assert arm.fault() is not None and arm.fault().kind is FaultKind.LOST_LINK
+    receive.reachable = True  # plugged in again: a later RecoverArm reconnects
+    recover_link(arm, clock)
+    assert arm.fault() is None and receive.reconnects == 1
+
+
+def test_a_stale_receive_interface_is_disconnected_before_it_reconnects() -> None:
+    arm, control, receive, clock = make_arm(stale_timeout=0.05)
+    run(arm, clock, 0.01)
+    receive.advance = False
+    deadline = time.monotonic() + 5.0
+    while arm.fault() is None and time.monotonic() < deadline:
+        clock.t += DT
+        arm.servo_cycle()
+        time.sleep(0.002)
+    assert arm.fault() is not None and arm.fault().kind is FaultKind.STALE_DATA
+    receive.advance = True
+    recover_link(arm, clock)  # FakeReceive.reconnect() refuses a live interface
+    assert receive.reconnects == 1 and "reconnect" not in control.calls
+    assert arm.fault() is None
 
 
 def test_wrench_is_reported_in_the_tool_frame() -> None:

@@ -61,9 +61,20 @@ class FakeReceive:
     program_running: bool = True
     force_base: np.ndarray = field(default_factory=lambda: np.zeros(6))
     control: FakeControl | None = None
+    reachable: bool = True  # whether reconnect() finds the controller
+    reconnects: int = 0
 
     def isConnected(self) -> bool:
         return self.connected
+
+    def reconnect(self) -> bool:
+        if self.connected:  # ur_rtde 1.6.5 crashes the process here
+            raise AssertionError("reconnect() over a live receive interface")
+        if not self.reachable:
+            raise RuntimeError("Error: Could not connect to: 127.0.0.1 at 30004")
+        self.connected = True
+        self.reconnects += 1
+        return True
 
     def getTimestamp(self) -> float:
         if self.advance:
@@ -105,6 +116,20 @@ class FakeControl:
     watchdog_hz: float | None = None
     kicks: int = 0
     receive: FakeReceive | None = None  # whose script runs again after reuploadScript
+    connected: bool = True
+
+    def isConnected(self) -> bool:
+        return self.connected
+
+    def reconnect(self) -> bool:
+        """As ur_rtde's: connect again and upload the script when it does not run."""
+        if self.receive is not None and not self.receive.reachable:
+            raise RuntimeError("Timeout connecting to UR dashboard server.")
+        self.calls.append("reconnect")
+        self.connected = True
+        if self.receive is not None:
+            self.receive.program_running = True
+        return True
 
     def setWatchdog(self, min_frequency: float) -> bool:
         self.watchdog_hz = min_frequency
@@ -168,4 +193,6 @@ class FakeDashboard:
 def fake_pair() -> tuple[FakeControl, FakeReceive]:
     """A control / receive pair wired so that the joints follow the setpoints."""
     control = FakeControl()
-    return control, FakeReceive(control=control)
+    receive = FakeReceive(control=control)
+    control.receive = receive
+    return control, receive
