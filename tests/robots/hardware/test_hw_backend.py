@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import re
 import shutil
 import time
 from collections.abc import Iterator
@@ -247,22 +249,23 @@ PARK_Q = (0.0, -2.2, 2.4, -1.77, -1.5708, 0.0)  # the sim's chopstick park pose 
 GRIPPER_PARK_Q = (-1.035, -2.2, 2.4, -1.77, -1.5708, 0.0)
 
 
-def test_the_whole_cell_on_emulators_with_the_real_clients(
-        tmp_path: Path, devices: tuple[RobotiqServer, DynamixelEmulator]) -> None:
-    """Both arms through ur_rtde to UR controller emulators (child processes), the
-    gripper and the servo on loopback; only the camera is a double."""
+@contextlib.contextmanager
+def _emulated_cell(tmp_path: Path, devices: tuple[RobotiqServer, DynamixelEmulator],
+                   hosts: tuple[str, str]) -> Iterator[tuple[HardwareCell, Any]]:
+    """The whole cell: both arms through ur_rtde to UR controller emulators (child
+    processes), the gripper and the servo on loopback; only the camera is a double.
+    Yields the cell and the chopstick arm's emulator."""
     from bt_cable.robots.hardware.emulator.process import EmulatorProcess
-    from bt_cable.robots.interface import MotionState
 
     server, servo = devices
-    with EmulatorProcess("127.0.0.41", q_init=PARK_Q) as chop_emu, \
-            EmulatorProcess("127.0.0.42", q_init=GRIPPER_PARK_Q) as grip_emu:
+    with EmulatorProcess(hosts[0], q_init=PARK_Q) as chop_emu, \
+            EmulatorProcess(hosts[1], q_init=GRIPPER_PARK_Q):
         shutil.copy(EXAMPLES / "segmentation_sim.yaml", tmp_path / "segmentation_sim.yaml")
         base = (EXAMPLES / "cell.yaml").read_text()
-        base = (base.replace("192.168.1.101", "127.0.0.41" + ARM_UNDER_LOAD)
+        base = (base.replace("192.168.1.101", hosts[0] + ARM_UNDER_LOAD)
                 .replace("  host: 192.168.1.102              # the controller running",
                          "  host: 127.0.0.1  #")
-                .replace("192.168.1.102", "127.0.0.42" + ARM_UNDER_LOAD)
+                .replace("192.168.1.102", hosts[1] + ARM_UNDER_LOAD)
                 .replace("port: 63352", f"port: {server.port}")
                 .replace("port: /dev/ttyUSB0", f"port: {servo.port_name}")
                 .replace("baudrate: 1000000", SERVO_UNDER_LOAD)
@@ -270,21 +273,94 @@ def test_the_whole_cell_on_emulators_with_the_real_clients(
         cell = connect_cell(parse_cell_config(base, tmp_path / "cell.yaml"),
                             realsense=fake_realsense(np.zeros((240, 320, 3), np.uint8)))
         try:
-            # The calibrated bases and TCPs put the parked tools where the sim has them.
-            np.testing.assert_allclose(cell.chopstick_arm.tool_pose().translation,
-                                       [0.2337, 0.3933, 0.1155], atol=1e-3)
-            np.testing.assert_allclose(cell.gripper_arm.tool_pose().translation,
-                                       [0.2339, -0.3929, 0.0911], atol=1e-3)
-            assert cell.health() is None
-            target = cell.chopstick_arm.tool_pose().translated_local([0.0, 0.0, 0.02])
-            cell.chopstick_arm.move_tool(target, linear_speed=0.05, angular_speed=0.5)
-            assert _wait_until(lambda: cell.chopstick_arm.motion_state()
-                               is MotionState.REACHED, 20.0)
-            assert cell.chopstick_arm.tool_pose().error_to(target)[0] < 2e-3
-            chop_emu.call("drop_link")
-            assert _wait_until(lambda: cell.health() is not None, 20.0)
-            fault = cell.health()
-            assert fault is not None and fault.reason.startswith("chopstick arm: lost link")
-            assert grip_emu.joint_positions().shape == (6,)
+            yield cell, chop_emu
         finally:
             cell.close()
+
+
+def test_the_whole_cell_on_emulators_with_the_real_clients(
+        tmp_path: Path, devices: tuple[RobotiqServer, DynamixelEmulator]) -> None:
+    from bt_cable.robots.interface import MotionState
+
+    with _emulated_cell(tmp_path, devices, ("127.0.0.41", "127.0.0.42")) as (cell, chop_emu):
+        # The calibrated bases and TCPs put the parked tools where the sim has them.
+        np.testing.assert_allclose(cell.chopstick_arm.tool_pose().translation,
+                                   [0.2337, 0.3933, 0.1155], atol=1e-3)
+        np.testing.assert_allclose(cell.gripper_arm.tool_pose().translation,
+                                   [0.2339, -0.3929, 0.0911], atol=1e-3)
+        assert cell.health() is None
+        target = cell.chopstick_arm.tool_pose().translated_local([0.0, 0.0, 0.02])
+        cell.chopstick_arm.move_tool(target, linear_speed=0.05, angular_speed=0.5)
+        assert _wait_until(lambda: cell.chopstick_arm.motion_state()
+                           is MotionState.REACHED, 20.0)
+        assert cell.chopstick_arm.tool_pose().error_to(target)[0] < 2e-3
+        chop_emu.call("drop_link")
+        assert _wait_until(lambda: cell.chopstick_arm.fault() is not None, 20.0)
+        fault = cell.chopstick_arm.fault()
+        assert fault is not None and fault.kind in (
+            FaultKind.LOST_LINK, FaultKind.STALE_DATA, FaultKind.COMMAND_TIMEOUT)
+        # A lost arm link is the leaf's to report (RecoverArm reconnects), not the cell's.
+        assert cell.health() is None
+        assert cell.gripper_arm.fault() is None
+
+
+RECOVERING_TREE = """\
+bt_cable: 1
+name: withdraw_or_recover
+root:
+  fallback:
+    name: WithdrawOrRecover
+    children:
+      - Withdraw: {id: first, distance: 4 cm, speed: 1 cm/s}
+      - sequence:
+          name: RecoverThenWithdraw
+          children:
+            - RecoverArm: {id: recover, arm: chopstick, ask: false}
+            - Withdraw: {id: again, distance: 1 cm, speed: 1 cm/s}
+"""
+
+
+def test_a_tree_with_recover_arm_goes_on_after_a_lost_link(
+        tmp_path: Path, devices: tuple[RobotiqServer, DynamixelEmulator]) -> None:
+    """The link drops mid-move: the leaf fails, RecoverArm reconnects, the run goes on."""
+    import threading
+
+    from bt_cable.language.builder import build_tree
+    from bt_cable.language.loader import load_tree
+    from bt_cable.leaf import Leaf
+    from bt_cable.runner import Runner
+
+    (tmp_path / "tree.yaml").write_text(RECOVERING_TREE)
+    root = build_tree(load_tree(str(tmp_path / "tree.yaml")))
+    with _emulated_cell(tmp_path, devices, ("127.0.0.43", "127.0.0.44")) as (cell, chop_emu):
+        arm = cell.chopstick_arm
+        problems: list[str] = []
+
+        def pull_the_cable_mid_move() -> None:
+            try:
+                if not chop_emu.wait_for("moving", 60.0):
+                    problems.append("the first Withdraw never moved the arm")
+                    return
+                chop_emu.call("drop_link")
+                if not _wait_until(lambda: arm.fault() is not None, 60.0):
+                    problems.append("the arm never saw the lost link")
+                chop_emu.call("restore_link")
+            except Exception as exc:  # reported by the test below
+                problems.append(repr(exc))
+
+        cable = threading.Thread(target=pull_the_cable_mid_move, daemon=True)
+        cable.start()
+        record = Runner(root, cell, budget_s=120.0).run()
+        cable.join(60.0)
+        assert not problems, problems
+        assert record.outcome == "success", record.reason
+        nodes = record.nodes
+        first = nodes["/WithdrawOrRecover/Withdraw"]
+        again = nodes["/WithdrawOrRecover/RecoverThenWithdraw/Withdraw"]
+        recover = nodes["/WithdrawOrRecover/RecoverThenWithdraw/RecoverArm"]
+        assert (first.failures, recover.successes, again.successes) == (1, 1, 1), nodes
+        withdraws = [b for b in root.iterate() if isinstance(b, Leaf) and
+                     b.NODE_TYPE == "Withdraw"]
+        reason = withdraws[0].outcome.reason if withdraws[0].outcome else ""
+        assert re.search("lost link|stale data|command timeout", reason), reason
+        assert arm.fault() is None and cell.health() is None

@@ -18,7 +18,7 @@ from bt_cable.robots.hardware.emulator.process import EmulatorProcess
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import UrRtdeArm
 from bt_cable.robots.ik.diff_ik import DiffIK
-from bt_cable.robots.interface import Fault, MotionState
+from bt_cable.robots.interface import Fault, FaultKind, MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.ur5e.pin_model import build_pinocchio_model
 
@@ -360,3 +360,97 @@ def test_rtde_recipes_not_found_and_in_use() -> None:
         assert rtde.read_package(b)[1] == b"\x01IN_USE"
         a.close()
         b.close()
+
+
+def recover_and_move(arm: UrRtdeArm, emulator: EmulatorProcess) -> None:
+    """`recover()` until ready (real ur_rtde against the emulator), then a move reaches."""
+    assert wait_until(arm.recover, TIMEOUT), arm.fault()
+    assert arm.fault() is None and emulator.call("program_running_now")
+    # No jump: the arm holds where the emulator measures it, not at the last setpoint.
+    assert emulator_tcp(emulator).error_to(arm.tool_pose())[0] < 1e-3
+    target = arm.tool_pose().translated_local([0.0, 0.0, 0.02])
+    arm.move_tool(target, linear_speed=0.05, angular_speed=0.5)
+    assert wait_until(lambda: arm.motion_state() is not MotionState.MOVING)
+    assert arm.motion_state() is MotionState.REACHED, arm.fault()
+    assert emulator_tcp(emulator).error_to(target)[0] < 3e-3
+
+
+@pytest.mark.parametrize("emulator", ["127.0.0.37"], indirect=True)
+def test_recover_after_an_rtde_watchdog_stop_then_move_again(emulator: EmulatorProcess) -> None:
+    """The PC's inputs stop reaching the controller: its watchdog ends the script."""
+    arm = connect_arm("127.0.0.37")
+    try:
+        start_long_move(arm)
+        emulator.call("drop_inputs", True)
+        fault = check_fault(arm, "control script not running", "servoJ rejected")
+        assert fault.kind in (FaultKind.WATCHDOG, FaultKind.COMMAND_REFUSED)
+        assert any("stopping the program" in e.detail for e in emulator.events("watchdog"))
+        assert_frozen(emulator)
+        emulator.call("drop_inputs", False)
+        uploads = len(emulator.call("programs_received"))
+        recover_and_move(arm, emulator)
+        assert len(emulator.call("programs_received")) == uploads + 1  # uploaded once
+    finally:
+        arm.close()
+
+
+@pytest.mark.parametrize("emulator", ["127.0.0.38"], indirect=True)
+def test_recover_after_a_lost_link_then_move_again(emulator: EmulatorProcess) -> None:
+    """ur_rtde's reconnect() on both interfaces; the watchdog had ended the script."""
+    arm = connect_arm("127.0.0.38")
+    try:
+        start_long_move(arm)
+        emulator.call("drop_link")
+        check_fault(arm, "lost link", "stale data", "command timeout")
+        assert wait_until(lambda: not emulator.call("program_running_now"))
+        assert not arm.recover()  # the link is still down: reconnecting, not yet ready
+        emulator.call("restore_link")
+        recover_and_move(arm, emulator)
+        assert [e.detail for e in emulator.events("link")][-1] == "restored"
+    finally:
+        arm.close()
+    assert not emulator.call("program_running_now")  # healthy again: close() ended it
+
+
+def test_recover_after_the_controller_restarted_starts_from_the_measured_pose() -> None:
+    """A new controller where the arm stands elsewhere: the stream starts there."""
+    emu = EmulatorProcess("127.0.0.39", q_init=Q_HOME)
+    arm = connect_arm("127.0.0.39")
+    try:
+        emu.close()
+        check_fault(arm, "lost link", "stale data", "command timeout")
+        moved = Q_HOME + np.array([0.05, -0.03, 0.02, 0.0, 0.0, 0.04])
+        emu = EmulatorProcess("127.0.0.39", q_init=moved)
+        recover_and_move(arm, emu)
+        assert np.allclose(arm.joint_positions(), moved, atol=0.05)
+    finally:
+        arm.close()
+        emu.close()
+
+
+@pytest.mark.parametrize("emulator", ["127.0.0.40"], indirect=True)
+def test_recover_arm_refuses_an_emergency_stop(emulator: EmulatorProcess) -> None:
+    from types import SimpleNamespace
+
+    from bt_cable.leaf import Status
+    from bt_cable.leaves import RecoverArm
+
+    arm = connect_arm("127.0.0.40")
+    try:
+        start_long_move(arm)
+        emulator.call("emergency_stop", "test: a person pressed it")
+        check_fault(arm, "emergency stop")
+        leaf = RecoverArm("RecoverArm", {"ask": False})
+        leaf.setup(robot=SimpleNamespace(chopstick_arm=arm, clock=MonotonicClock()))
+        for _ in range(3):
+            leaf.tick_once()
+            if leaf.status != Status.RUNNING:
+                break
+        assert leaf.status == Status.FAILURE
+        assert "cannot recover" in leaf.outcome.reason
+        assert "release the e-stop, power the arm on" in leaf.outcome.reason
+        assert arm.fault() is not None and arm.fault().kind is FaultKind.EMERGENCY_STOP
+        assert not emulator.call("program_running_now")
+        assert len(emulator.call("programs_received")) == 1  # nothing uploaded again
+    finally:
+        arm.close()
