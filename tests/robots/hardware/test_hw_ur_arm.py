@@ -221,8 +221,12 @@ def test_a_servo_command_still_blocked_is_reported_before_it_returns() -> None:
     cycle.start()
     try:
         assert blocked.wait(5.0)
-        assert arm.fault() is None  # not yet past the limit
-        time.sleep(0.1)
+        # Polled from this (the tree's) thread while servoJ stays blocked: the fault
+        # appears once the call has been in flight past the limit, not on its return.
+        deadline = time.monotonic() + 10.0
+        while arm.motion_state() is not MotionState.FAULT and time.monotonic() < deadline:
+            assert cycle.is_alive()
+            time.sleep(0.001)
         assert arm.motion_state() is MotionState.FAULT
         fault = arm.fault()
         assert fault is not None and cycle.is_alive()  # servoJ has not returned
@@ -461,10 +465,24 @@ def test_recover_waits_for_the_stop_commands_of_the_servo_thread() -> None:
     cycle = threading.Thread(target=arm.servo_cycle)
     cycle.start()
     assert blocked.wait(5.0)
+    # recover() must queue on the control lock: see it try, then check it waits there.
+    waiting = threading.Event()
+    lock = arm._control_lock
+
+    class Watched:
+        def __enter__(self) -> None:
+            if not lock.acquire(blocking=False):
+                waiting.set()
+                lock.acquire()
+
+        def __exit__(self, *exc: object) -> None:
+            lock.release()
+
+    arm._control_lock = Watched()  # type: ignore[assignment]
     recovering = threading.Thread(target=arm.recover)
     recovering.start()
     try:
-        time.sleep(0.1)
+        assert waiting.wait(5.0)  # recover() reached the lock the servo thread holds
         assert recovering.is_alive() and "reuploadScript" not in control.calls
     finally:
         release.set()
