@@ -158,7 +158,8 @@ class Arm(abc.ABC):
 
         Raises:
             RecoveryError: The fault cannot be cleared from software (an emergency stop,
-                a lost link); the message says what a person has to do.
+                a controller that cannot be reached again); the message says what a
+                person has to do.
         """
         fault = self.fault()
         if fault is None:

@@ -24,10 +24,12 @@ class RecoverArm(Leaf):
     `ask` is false) whether to recover, naming the fault: UR's rule is to inspect the
     cause of a protective stop before unlocking it. On `continue` it calls the arm's
     `recover()` each tick until the arm is ready (a UR controller unlocks a protective
-    stop only 5 s after it happened, then the control script is uploaded again) and
-    succeeds; it fails on `abort`, on no answer within `timeout`, when the fault cannot
-    be cleared from software (an emergency stop, a lost link: the reason says what a
-    person has to do), or when recovery takes longer than `recovery_timeout`.
+    stop only 5 s after it happened, then the control script is uploaded again; after a
+    lost link or an RTDE watchdog stop the arm reconnects and uploads the script again)
+    and succeeds; it fails on `abort`, on no answer within `timeout`, when the fault
+    cannot be cleared from software (an emergency stop, a controller that stays
+    unreachable: the reason says what a person has to do), or when recovery takes
+    longer than `recovery_timeout`.
 
     Put it where a tree goes on after a failure with the same arm, e.g. first in the
     reset step of a retry, so that the next attempt starts from a healthy arm.

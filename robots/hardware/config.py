@@ -362,6 +362,7 @@ _ARM_SPEC: dict[str, tuple[str, Any]] = {
     "servo_gain": ("number", None),
     "connect_timeout": ("positive", Dimension.TIME),
     "command_timeout": ("positive", Dimension.TIME),
+    "reconnect_timeout": ("positive", Dimension.TIME),
     "stop_deceleration": ("number", None),  # [rad/s^2]
     "ik_solver": ("choice", ("daqp", "osqp")),
     "upload_script": ("bool", None),
