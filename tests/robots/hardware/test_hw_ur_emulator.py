@@ -421,8 +421,9 @@ def test_recover_after_the_controller_restarted_starts_from_the_measured_pose() 
         check_fault(arm, "lost link", "stale data", "command timeout")
         moved = Q_HOME + np.array([0.05, -0.03, 0.02, 0.0, 0.0, 0.04])
         emu = EmulatorProcess("127.0.0.39", q_init=moved)
+        assert wait_until(arm.recover, TIMEOUT), arm.fault()
+        assert np.allclose(arm.joint_positions(), moved, atol=1e-3)  # measured, not the old
         recover_and_move(arm, emu)
-        assert np.allclose(arm.joint_positions(), moved, atol=0.05)
     finally:
         arm.close()
         emu.close()
