@@ -5,8 +5,11 @@ REBOOT instruction packets on the master end, so that the real `dynamixel_sdk`
 `PortHandler` / `PacketHandler` can open the slave end (`port_name`) as if it were a
 U2D2 serial adapter. It keeps an X-series control table: torque enable, goal position,
 profile velocity, present position moving toward the goal over wall-clock time, the
-hardware error status (with the status packet's alert bit), and a mode in which the
-servo stops answering.
+hardware error status (with the status packet's alert bit), a mode in which the
+servo stops answering, and late answers (`answer_late`): a status packet held back
+past the client's timeout and sent when the next instruction arrives, so that it
+reaches the client after that instruction cleared the port, while it waits for its own
+answer.
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ class DynamixelEmulator:
         stall_position: If set, the present position cannot increase past this value
             [ticks] (an obstacle that the prongs push against).
         packets: Number of instruction packets addressed to this servo.
+        late_sent: Number of late answers sent so far (see `answer_late`).
     """
 
     def __init__(self, dxl_id: int = 1, *, model_number: int = XM430_W350,
@@ -102,6 +106,9 @@ class DynamixelEmulator:
         self.silent = False
         self.stall_position: int | None = None
         self.packets = 0
+        self.late_sent = 0
+        self._late_answers = 0
+        self._held = b""
         self._table = bytearray(TABLE_SIZE)
         self._lock = threading.Lock()
         self._write(ADDR_MODEL_NUMBER, 2, model_number)
@@ -128,6 +135,20 @@ class DynamixelEmulator:
             self._write(ADDR_HARDWARE_ERROR, 1, bits)
             if bits:
                 self._write(ADDR_TORQUE_ENABLE, 1, 0)
+
+    def answer_late(self, count: int = 1) -> None:
+        """Hold back each of the next `count` answers until the next instruction arrives.
+
+        A held status packet is sent just before the answer to the instruction after
+        it: the client has timed out on the held one and has cleared its port to send
+        the next, so the late packet is the first that it reads for that one. Answers
+        stay in order, as on the bus; `count` > 1 makes a run of late answers (each
+        released by the next instruction, itself answered late while the run lasts).
+        """
+        if count < 0:
+            raise ValueError(f"count must be >= 0, got {count}")
+        with self._lock:
+            self._late_answers = count
 
     def read_field(self, address: int) -> int:
         """Current value of a control-table field the emulator knows."""
@@ -251,5 +272,11 @@ class DynamixelEmulator:
                     body = remove_stuffing(packet[7:-2])
                     reply = self._execute(body[0], body[1:])
                     self._update()
-            if reply and not self.silent:
-                os.write(self._master, reply)
+                late, self._held = self._held, b""
+                if reply and self._late_answers > 0:
+                    self._late_answers -= 1
+                    self._held, reply = reply, b""
+                out = b"" if self.silent else late + reply
+                self.late_sent += bool(late) and not self.silent
+            if out:
+                os.write(self._master, out)
