@@ -390,6 +390,7 @@ _HINGE_SPEC: dict[str, tuple[str, Any]] = {
     "min_angle": ("quantity", Dimension.ANGLE), "max_angle": ("quantity", Dimension.ANGLE),
     "max_speed": ("positive", Dimension.ANGULAR_SPEED),
     "max_comm_failures": ("int", (1, 100)), "prong_length": ("positive", Dimension.LENGTH),
+    "resync_timeout": ("positive", Dimension.TIME),
 }
 
 _CAMERA_SPEC: dict[str, tuple[str, Any]] = {

@@ -8,6 +8,23 @@ call is one short serial transaction, tried up to `max_comm_failures` times (a s
 lost packet is retried at once); a transaction that fails every try latches a `Fault`
 (until `connect` again), and the servo's hardware error status (address 70) is reported
 as a fault.
+
+Late answers. A Protocol 2.0 status packet does not say which instruction it answers,
+and `dynamixel_sdk` takes the first packet with the servo's ID that it reads after
+sending (its `txPacket` clears the port first, `txRxPacket` checks only the ID). A
+status packet that comes after its instruction's timeout, once the next instruction
+has cleared the port, would be taken as that one's answer: a 4-byte position as a
+1-byte hardware error status, an empty write acknowledgement as a position. So the
+hinge sends its own packets through `txRxPacket` and checks each answer's length (a
+read of n bytes is answered by n parameter bytes, a write by none, a ping by 3): an
+answer of the wrong length is discarded and the try fails. After any failed try
+(timeout, corrupt or wrong-length answer) the line is out of step, and before the next
+instruction the hinge resynchronises it: it reads a marker length from address 0 (a
+length that no other instruction uses, a new one on each attempt) and discards every
+packet until the marker's answer comes, waiting at most `resync_timeout` per attempt.
+The servo answers in order, so once the marker is answered nothing older is on the
+way: the stale answer can no longer be taken for another. A resynchronisation that
+fails `max_comm_failures` times is a communication fault that says so, never a value.
 """
 
 from __future__ import annotations
@@ -41,6 +58,17 @@ VELOCITY_UNIT_RPM = 0.229
 
 PROTOCOL_VERSION = 2.0
 
+#: Protocol 2.0 instructions and packet layout (as in the e-manual and dynamixel_sdk).
+INST_PING, INST_READ, INST_WRITE = 0x01, 0x02, 0x03
+_PKT_ID, _PKT_LENGTH_L, _PKT_LENGTH_H, _PKT_INSTRUCTION, _PKT_ERROR = 4, 5, 6, 7, 8
+_PKT_PARAMETERS = 9  # first parameter byte of a status packet (after the error)
+_PING_ANSWER_SIZE = 3  # model number (2 bytes) and firmware version
+
+#: Lengths [bytes] of the resynchronising reads from address 0: MARKER_BASE +
+#: (attempt % MARKER_SPAN), none of them a length that the hinge otherwise expects.
+MARKER_BASE = 8
+MARKER_SPAN = 32
+
 #: Hardware error status bits (address 70).
 HARDWARE_ERROR_BITS: dict[int, str] = {
     0: "input voltage error",
@@ -53,6 +81,14 @@ HARDWARE_ERROR_BITS: dict[int, str] = {
 
 class DynamixelError(BackendError):
     """The hinge servo cannot be opened, found or configured (carries port and ID)."""
+
+
+class _ExchangeError(DynamixelError):
+    """No fitting answer to an instruction; `cause` says why (timeout, out of step)."""
+
+    def __init__(self, message: str, cause: str) -> None:
+        super().__init__(message)
+        self.cause = cause
 
 
 @dataclass(frozen=True)
@@ -68,8 +104,11 @@ class HingeConfig:
         min_angle: Smallest allowed opening [rad].
         max_angle: Largest allowed opening [rad].
         max_speed: Largest allowed opening speed [rad/s].
-        max_comm_failures: Tries of one transaction before it becomes a fault.
+        max_comm_failures: Tries of one transaction before it becomes a fault, and
+            attempts of one resynchronisation after a failed try.
         prong_length: Prong length from the hinge [m].
+        resync_timeout: Longest wait for the answer to one resynchronising read [s]
+            (late answers to earlier instructions are read and discarded meanwhile).
     """
 
     port: str
@@ -82,6 +121,7 @@ class HingeConfig:
     max_speed: float = 3.0
     max_comm_failures: int = 3
     prong_length: float = 0.12
+    resync_timeout: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.port:
@@ -102,9 +142,10 @@ class HingeConfig:
                 raise DynamixelError(
                     f"hinge angle {angle:.4f} rad maps to {ticks} ticks, outside the servo's "
                     f"0..{TICKS_PER_TURN - 1} (check zero_position and direction)")
-        if not self.max_speed > 0 or self.max_comm_failures < 1 or not self.prong_length > 0:
-            raise DynamixelError("hinge max_speed and prong_length must be > 0 and "
-                                 "max_comm_failures >= 1")
+        if (not self.max_speed > 0 or self.max_comm_failures < 1 or not self.prong_length > 0
+                or not self.resync_timeout > 0):
+            raise DynamixelError("hinge max_speed, prong_length and resync_timeout must be "
+                                 "> 0 and max_comm_failures >= 1")
 
     def angle_to_ticks(self, angle: float) -> int:
         """Goal position [ticks] of an opening angle [rad]."""
@@ -130,6 +171,22 @@ def describe_hardware_error(bits: int) -> str:
     """The names of the bits set in a hardware error status."""
     names = [name for bit, name in HARDWARE_ERROR_BITS.items() if bits & (1 << bit)]
     return ", ".join(names) or f"unknown bits {bits:#04x}"
+
+
+def _instruction(dxl_id: int, instruction: int, params: list[int]) -> list[int]:
+    """An instruction packet for `txPacket` (which writes the header, stuffing and CRC)."""
+    length = len(params) + 3  # instruction, parameters, CRC
+    packet = [0] * (length + 7)
+    packet[_PKT_ID] = dxl_id
+    packet[_PKT_LENGTH_L], packet[_PKT_LENGTH_H] = length & 0xFF, length >> 8
+    packet[_PKT_INSTRUCTION] = instruction
+    packet[_PKT_INSTRUCTION + 1:_PKT_INSTRUCTION + 1 + len(params)] = params
+    return packet
+
+
+def _answer_size(status: list[int]) -> int:
+    """Number of parameter bytes of a (destuffed) status packet."""
+    return (status[_PKT_LENGTH_L] | status[_PKT_LENGTH_H] << 8) - 4  # inst, error, CRC
 
 
 def _sdk() -> Any:
@@ -164,7 +221,10 @@ class DynamixelHinge(ChopstickTool):
         self._target = 0.0
         self._last_opening = 0.0
         self._comm_fault: Fault | None = None
+        self._out_of_step = False
         self.model_number = 0
+        #: Status packets discarded as late answers to earlier instructions.
+        self.discarded_answers = 0
 
     @property
     def address(self) -> str:
@@ -194,13 +254,15 @@ class DynamixelHinge(ChopstickTool):
                                  f"{cfg.baudrate} baud")
         self._port = port
         self._packet = sdk.PacketHandler(PROTOCOL_VERSION)
+        self._out_of_step = False
         try:
-            model, result, _ = self._retry(lambda: self._packet.ping(port, cfg.dxl_id))
-            if result != sdk.COMM_SUCCESS:
+            try:
+                answer = self._exchange(INST_PING, [], _PING_ANSWER_SIZE, "ping")
+            except _ExchangeError as exc:
                 raise DynamixelError(
                     f"no Dynamixel answers as ID {cfg.dxl_id} on {cfg.port} at {cfg.baudrate} "
-                    f"baud ({self._packet.getTxRxResult(result)}); check ID, baud rate, "
-                    f"power and cable")
+                    f"baud ({exc.cause}); check ID, baud rate, power and cable") from None
+            model = answer[0] | answer[1] << 8
             mode = self._read(ADDR_OPERATING_MODE, 1)
             if mode != POSITION_CONTROL_MODE:
                 self._write(ADDR_TORQUE_ENABLE, 1, 0)
@@ -217,7 +279,7 @@ class DynamixelHinge(ChopstickTool):
         except DynamixelError:
             self.close()
             raise
-        self.model_number = int(model)
+        self.model_number = model
         self._comm_fault = None
 
     def close(self) -> None:
@@ -234,43 +296,97 @@ class DynamixelHinge(ChopstickTool):
 
     # -- transactions ---------------------------------------------------------------
 
-    def _retry(self, call: Callable[[], tuple[Any, ...]]) -> tuple[Any, ...]:
-        result: tuple[Any, ...] = ()
-        for _ in range(self.config.max_comm_failures):
-            result = call()
-            if result[-2] == self._sdk.COMM_SUCCESS:
-                return result
-        return result
+    def _exchange(self, instruction: int, params: list[int], answer_size: int,
+                  what: str) -> list[int]:
+        """Send one instruction and return the parameter bytes of its answer.
+
+        Up to `max_comm_failures` tries; before each try on a line out of step, a
+        resynchronisation (see the module docstring).
+
+        Raises:
+            _ExchangeError: Every try failed, or the line could not be resynchronised.
+            DynamixelError: The servo refused the instruction (its error byte).
+        """
+        sdk = self._sdk
+        cfg = self.config
+        cause = ""
+        for _ in range(cfg.max_comm_failures):
+            if self._out_of_step:
+                self._resync(what)
+            status, result, error = self._packet.txRxPacket(
+                self._port, _instruction(cfg.dxl_id, instruction, params))
+            if result != sdk.COMM_SUCCESS:
+                self._out_of_step = True
+                cause = ("timeout: no status packet" if result == sdk.COMM_RX_TIMEOUT
+                         else f"{self._packet.getTxRxResult(result)}, result {result}")
+                continue
+            size = _answer_size(status)
+            if size != answer_size:
+                self._out_of_step = True
+                self.discarded_answers += 1
+                cause = (f"a status packet with {size} parameter bytes, expected "
+                         f"{answer_size}: a late answer to an earlier instruction, discarded")
+                continue
+            self._check_error(error, what)
+            return list(status[_PKT_PARAMETERS:_PKT_PARAMETERS + size])
+        raise _ExchangeError(f"hinge servo {self.address}: {what} failed "
+                              f"{cfg.max_comm_failures} times ({cause})", cause)
+
+    def _resync(self, what: str) -> None:
+        """Read and discard status packets until a marker read is answered.
+
+        Raises:
+            _ExchangeError: No marker was answered in `max_comm_failures` attempts.
+        """
+        sdk = self._sdk
+        cfg = self.config
+        port = self._port
+        discarded = 0
+        for attempt in range(cfg.max_comm_failures):
+            marker = MARKER_BASE + attempt % MARKER_SPAN
+            result = self._packet.txPacket(
+                port, _instruction(cfg.dxl_id, INST_READ, [0, 0, marker, 0]))
+            if result != sdk.COMM_SUCCESS:
+                port.is_using = False
+                continue
+            port.setPacketTimeoutMillis(cfg.resync_timeout * 1000.0)
+            while True:
+                status, result = self._packet.rxPacket(port, False)
+                if result != sdk.COMM_SUCCESS:
+                    break
+                if status[_PKT_ID] == cfg.dxl_id and _answer_size(status) == marker:
+                    port.is_using = False
+                    self._out_of_step = False
+                    self.discarded_answers += discarded
+                    return
+                discarded += 1
+            port.is_using = False
+        self.discarded_answers += discarded
+        if discarded:
+            cause = (f"answers out of step: {discarded} late status packet(s) discarded, "
+                     f"none answered any of {cfg.max_comm_failures} resynchronising reads")
+        else:
+            cause = (f"timeout: no status packet to {cfg.max_comm_failures} "
+                     f"resynchronising reads")
+        raise _ExchangeError(f"hinge servo {self.address}: {what} not sent: {cause}", cause)
 
     def _read(self, address: int, size: int) -> int:
-        """Read a register (raises DynamixelError after max_comm_failures tries)."""
+        """Read a register, unsigned (raises DynamixelError after max_comm_failures tries)."""
         if self._port is None:
             raise DynamixelError(f"hinge servo {self.address} is not connected")
-        fn = {1: self._packet.read1ByteTxRx, 2: self._packet.read2ByteTxRx,
-              4: self._packet.read4ByteTxRx}[size]
-        value, result, error = self._retry(lambda: fn(self._port, self.config.dxl_id,
-                                                       address))
-        self._check(result, error, f"read of address {address}")
-        return int(value)
+        data = self._exchange(INST_READ, [address & 0xFF, address >> 8, size, 0], size,
+                              f"read of address {address}")
+        return int.from_bytes(bytes(data), "little")
 
     def _write(self, address: int, size: int, value: int) -> None:
         """Write a register (raises DynamixelError after max_comm_failures tries)."""
         if self._port is None:
             raise DynamixelError(f"hinge servo {self.address} is not connected")
-        fn = {1: self._packet.write1ByteTxRx, 2: self._packet.write2ByteTxRx,
-              4: self._packet.write4ByteTxRx}[size]
-        data = value & 0xFFFFFFFF if size == 4 else value
-        result, error = self._retry(lambda: fn(self._port, self.config.dxl_id, address,
-                                               data))
-        self._check(result, error, f"write of {value} to address {address}")
+        data = list((value & ((1 << 8 * size) - 1)).to_bytes(size, "little"))
+        self._exchange(INST_WRITE, [address & 0xFF, address >> 8, *data], 0,
+                       f"write of {value} to address {address}")
 
-    def _check(self, result: int, error: int, what: str) -> None:
-        if result != self._sdk.COMM_SUCCESS:
-            cause = ("timeout: no status packet" if result == self._sdk.COMM_RX_TIMEOUT
-                     else self._packet.getTxRxResult(result))
-            raise DynamixelError(f"hinge servo {self.address}: {what} failed "
-                                 f"{self.config.max_comm_failures} times ({cause}, "
-                                 f"result {result})")
+    def _check_error(self, error: int, what: str) -> None:
         # Bit 7 (alert) only says that the hardware error status is set: fault() reads it.
         if error & 0x7F:
             raise DynamixelError(f"hinge servo {self.address}: {what} refused: "

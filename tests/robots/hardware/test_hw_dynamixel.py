@@ -23,6 +23,7 @@ from bt_cable.robots.hardware.dynamixel_hinge import (
     HingeConfig,
     speed_to_profile,
 )
+from bt_cable.robots.interface import FaultKind
 
 TICK = 2 * math.pi / 4096  # [rad]
 
@@ -138,3 +139,59 @@ def test_wrong_id_or_port_is_an_error(emulator: DynamixelEmulator) -> None:
         tool.connect()
     with pytest.raises(DynamixelError, match="cannot open the hinge servo port"):
         DynamixelHinge(HingeConfig(port="/dev/does-not-exist")).connect()
+
+
+# A status packet does not say which instruction it answers: one that comes after the
+# client's timeout must not be read as the answer to the instruction after it.
+
+def test_a_late_position_is_not_read_as_the_hardware_error(emulator: DynamixelEmulator,
+                                                           hinge: DynamixelHinge) -> None:
+    # Two answers in a row come late: the present position read and its first retry.
+    emulator.answer_late(2)
+    assert hinge.opening() == pytest.approx(0.0)
+    # The next read (1 byte at address 70) would get the retry's 4-byte position, whose
+    # low byte (1000 = 0x3E8) reads as encoder error and overload.
+    assert hinge.fault() is None
+    assert hinge.link_fault() is None
+    assert emulator.late_sent == 2
+    assert hinge.discarded_answers == 2
+
+
+def test_a_late_write_ack_is_not_read_as_a_position(emulator: DynamixelEmulator,
+                                                    hinge: DynamixelHinge) -> None:
+    # The profile velocity write, its retry and the goal write are answered late: the
+    # goal's empty acknowledgement would come as the answer to the position read.
+    emulator.answer_late(3)
+    hinge.set_opening(0.4, speed=3.0)
+    assert emulator.read_field(GOAL_POSITION_ADDR) == 1000 + round(0.4 / TICK)
+    assert _wait_until(lambda: abs(hinge.opening() - 0.4) <= TICK), hinge.link_fault()
+    assert hinge.fault() is None
+    assert emulator.late_sent == 3
+
+
+def test_answers_always_late_are_a_lost_link_not_values(emulator: DynamixelEmulator,
+                                                        hinge: DynamixelHinge) -> None:
+    hinge.set_opening(0.3, speed=3.0)
+    assert _wait_until(lambda: abs(hinge.opening() - 0.3) <= TICK), hinge.link_fault()
+    emulator.answer_late(10_000)
+    assert hinge.opening() == pytest.approx(0.3, abs=TICK)  # the last measurement
+    fault = hinge.fault()
+    assert fault is not None and fault.kind is FaultKind.LOST_LINK, fault
+    assert "out of step" in fault.reason and "#3" in fault.reason
+    emulator.answer_late(0)
+    hinge.connect()  # close() takes the answer still held back, as it ignores its own
+    assert hinge.fault() is None
+    assert hinge.opening() == pytest.approx(0.3, abs=TICK)
+
+
+def test_a_late_ack_of_close_is_not_the_next_ping(emulator: DynamixelEmulator,
+                                                  hinge: DynamixelHinge) -> None:
+    # close()'s torque-off acknowledgement comes after the port was reopened, while
+    # connect()'s ping waits: its CRC bytes would read as the model number.
+    emulator.answer_late(1)
+    hinge.close()
+    hinge.connect()
+    assert hinge.model_number == 1020
+    assert emulator.late_sent == 1 and hinge.discarded_answers >= 1
+    assert emulator.read_field(ADDR_TORQUE_ENABLE) == 1
+    assert hinge.fault() is None
