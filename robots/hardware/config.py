@@ -362,6 +362,7 @@ _ARM_SPEC: dict[str, tuple[str, Any]] = {
     "servo_gain": ("number", None),
     "connect_timeout": ("positive", Dimension.TIME),
     "command_timeout": ("positive", Dimension.TIME),
+    "reconnect_timeout": ("positive", Dimension.TIME),
     "stop_deceleration": ("number", None),  # [rad/s^2]
     "ik_solver": ("choice", ("daqp", "osqp")),
     "upload_script": ("bool", None),
@@ -389,6 +390,7 @@ _HINGE_SPEC: dict[str, tuple[str, Any]] = {
     "min_angle": ("quantity", Dimension.ANGLE), "max_angle": ("quantity", Dimension.ANGLE),
     "max_speed": ("positive", Dimension.ANGULAR_SPEED),
     "max_comm_failures": ("int", (1, 100)), "prong_length": ("positive", Dimension.LENGTH),
+    "resync_timeout": ("positive", Dimension.TIME),
 }
 
 _CAMERA_SPEC: dict[str, tuple[str, Any]] = {
