@@ -38,6 +38,7 @@ from machine import cpu_model
 from bt_cable.backends import BackendOptions
 from bt_cable.sim import fidelity
 from bt_cable.sim.fidelity import PhysicsConfig
+from bt_cable.sim.scene import compile_scene
 
 REFERENCE_SEGMENTS = 25
 """Edges per cable of the reference scene."""
@@ -91,9 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     rec = fidelity.record(shipped_options, tree, config=shipped, budget_s=args.sim_time)
     scenes = {"shipped": (shipped, rec.settled),
               "reference": (REFERENCE, fidelity.settle_under(ref_options, REFERENCE))}
-    ref_model = mujoco.MjModel.from_xml_string(scenes["reference"][1].spec.xml)
+    ref_model = compile_scene(scenes["reference"][1].spec)
     check_uniform(ref_model, REFERENCE_SEGMENTS)
-    ship_model = mujoco.MjModel.from_xml_string(rec.settled.spec.xml)
+    ship_model = compile_scene(rec.settled.spec)
     cost: dict[str, list[float]] = {k: [] for k in scenes}
     order = list(scenes.items())
     for r in range(args.repeats):

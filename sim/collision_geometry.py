@@ -28,7 +28,7 @@ from bt_cable.robots.collision import (
 from bt_cable.robots.interface import Arm
 from bt_cable.robots.pose import Pose
 from bt_cable.robots.ur5e import dh
-from bt_cable.sim.scene.cell import ArmNames, SceneConfig, generate_scene
+from bt_cable.sim.scene.cell import ArmNames, SceneConfig, compile_scene, generate_scene
 from bt_cable.sim.scene.switch import N_PORTS
 
 
@@ -217,7 +217,7 @@ def configured_cell_geometry(*, target_port: int,
                         switch_face_center=switch_face_center,
                         chopstick_base=chopstick_base, gripper_base=gripper_base)
     spec = generate_scene(scene, np.random.default_rng(0))
-    model = mujoco.MjModel.from_xml_string(spec.xml)
+    model = compile_scene(spec)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     assert spec.chopstick is not None and spec.gripper is not None  # with_arms

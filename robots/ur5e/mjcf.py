@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 
@@ -255,6 +256,26 @@ def arm_mjcf(prefix: str, *, base_pos: tuple[float, float, float] = (0.0, 0.0, 0
                    base_body=f"{prefix}base", flange_body=f"{prefix}flange",
                    flange_site=f"{prefix}flange_site", force_sensor=f"{prefix}ft_force",
                    torque_sensor=f"{prefix}ft_torque")
+
+
+def arm_spec(arm: ArmMjcf) -> mujoco.MjSpec:
+    """One arm as a model of its own, to attach into a scene (`mujoco.MjSpec.attach`).
+
+    Generate it unprefixed at the origin (`arm_mjcf("")`) and let the attachment give the
+    prefix and the base pose; tools attach at its flange site.
+
+    Raises:
+        ConfigurationError: If MuJoCo rejects the fragments.
+    """
+    xml = (f'<mujoco model="ur5e">\n{arm.compiler}\n'
+           f"<worldbody>\n{arm.worldbody}\n</worldbody>\n"
+           + (f"<default>\n{arm.default}\n</default>\n" if arm.default else "")
+           + f"<actuator>\n{arm.actuator}\n</actuator>\n"
+           f"<sensor>\n{arm.sensor}\n</sensor>\n</mujoco>\n")
+    try:
+        return mujoco.MjSpec.from_string(xml)
+    except ValueError as exc:
+        raise ConfigurationError(f"arm_spec: the arm model does not parse: {exc}") from exc
 
 
 def standalone_mjcf(arms: list[ArmMjcf] | ArmMjcf, *, timestep: float = 0.002,

@@ -8,7 +8,9 @@ from bt_cable.sim.scene.cell import (
     SceneConfig,
     SceneSpec,
     SettleReport,
+    assemble,
     build,
+    compile_scene,
     generate_scene,
     settle,
 )
@@ -27,7 +29,9 @@ __all__ = [
     "SceneConfigError",
     "SceneSpec",
     "SettleReport",
+    "assemble",
     "build",
+    "compile_scene",
     "generate_scene",
     "settle",
 ]

@@ -573,7 +573,7 @@ def route_cables(layout: SwitchLayout, ports: Sequence[int], env_class: EnvClass
     bundle_of = {i: b for b, members in enumerate(groups) for i in members}
     target = layout.port(target_port) if target_port is not None else None
     for i, port in enumerate(port_objs):
-        routes.append(route_cable(f"cable{i:02d}", port, bundle_of[i], tie[i], through,
+        routes.append(route_cable(cable_name(i), port, bundle_of[i], tie[i], through,
                                   float(stand_off[i]), float(slack[i]), disc,
                                   colours[i], float(bulges[i]), float(tier[i]),
                                   min_bend_radius=phys.min_bend_radius, target=target))
@@ -594,23 +594,49 @@ def _swap_same_row_neighbours(order: list[int], ports: Sequence[Port],
                 break
 
 
-def cable_xml(route: CableRoute, physics: CablePhysics, *, edge_timeconst: float) -> str:
-    """A `<flexcomp>` rod for `route`, with both end edges pinned to the world.
+CABLE_PREFIX = "cable"
+"""Name prefix of every cable: cable i is the flex `cable<ii>` (its vertex bodies
+`cable<ii>_<k>`)."""
+
+
+def cable_name(index: int) -> str:
+    """Flex name of cable `index`: `cable00`, `cable01`, ..."""
+    return f"{CABLE_PREFIX}{index:02d}"
+
+
+def cable_spec(route: CableRoute, physics: CablePhysics, *,
+               edge_timeconst: float) -> mujoco.MjSpec:
+    """A model holding one cable: a `<flexcomp>` rod for `route`, both end edges pinned to
+    the world, to attach into the scene with the prefix `CABLE_PREFIX`.
+
+    The rod stays MJCF text parsed into a spec: in MuJoCo 4.1 `MjsBody.make_flex` takes
+    no vertex list, element list or pins (a `type="direct"` flexcomp), and building the
+    same rod from `add_flex`, bodies and joints by hand would repeat what the flexcomp
+    expansion does. The flexcomp in the cable's model is named by the cable's number, so
+    the attachment prefix gives it its scene name `route.name`.
 
     Args:
-        route: The cable's route (its vertices).
+        route: The cable's route (its vertices); `route.name` is `cable_name(i)`.
         physics: The cable kind's material.
         edge_timeconst: Time constant of the constraint that keeps every edge at its
             length [s] (MuJoCo solref): a cable does not stretch, so the stiffest value
             the step resolves stably, two physics steps, stands for "inextensible".
+
+    Raises:
+        SceneConfigError: Fewer than 3 segments, or a route not named `cable<ii>`.
     """
     n = len(route.points_world) - 1
     if n < 3:
         raise SceneConfigError(f"a cable needs at least 3 segments, got {n}")
+    number = route.name.removeprefix(CABLE_PREFIX)
+    if not (route.name.startswith(CABLE_PREFIX) and number.isdigit()):
+        raise SceneConfigError(
+            f"cable names must be {CABLE_PREFIX!r} and a number, got {route.name!r}")
     mass = physics.linear_density * route.length
     elements = " ".join(f"{i} {i + 1}" for i in range(n))
-    return (
-        f'<flexcomp name="{route.name}" type="direct" dim="1" '
+    xml = (
+        '<mujoco model="cable">\n<worldbody>\n'
+        f'<flexcomp name="{number}" type="direct" dim="1" '
         f'point="{vec(route.points_world.reshape(-1))}" element="{elements}" '
         f'radius="{num(physics.radius)}" mass="{num(mass)}" rgba="{vec(route.rgba)}">\n'
         f'<edge equality="true" solref="{num(edge_timeconst)} 1" solimp="0.99 0.999 0.001"/>\n'
@@ -618,7 +644,11 @@ def cable_xml(route: CableRoute, physics: CablePhysics, *, edge_timeconst: float
         f'<contact {CABLE_CONTACT} condim="3" friction="{num(physics.friction)}" '
         f'selfcollide="none"/>\n'
         f'<pin id="0 1 {n - 1} {n}"/>\n'
-        f'</flexcomp>')
+        '</flexcomp>\n</worldbody>\n</mujoco>\n')
+    try:
+        return mujoco.MjSpec.from_string(xml)
+    except ValueError as exc:
+        raise SceneBuildError(f"cable {route.name!r} does not parse: {exc}") from exc
 
 
 _BENDING_RECORD = 10

@@ -1,10 +1,18 @@
-"""The simulated cell: config, scene generation (MJCF + metadata), build and settling.
+"""The simulated cell: config, scene generation (draws + metadata), assembly, build, settling.
 
 Layout (paper Fig. 5): two UR5e on a shared base at the world origin (table top at z = 0),
 the chopstick arm on the left (+y) and the gripper arm on the right (-y) as seen facing
 the switch; the switch face is `switch_face_center` in front of them (+x), with the rack
 posts and the cable bundles at its side. World: +x from the robots towards the switch,
 +z up.
+
+Assembly (`assemble`) builds the scene as a `mujoco.MjSpec`: the world, lights, cameras
+and the switch from typed element fields; each UR5e (its own model, `arm_spec`) attached
+at a frame at its base pose with its name prefix, each tool (`tool_spec`) attached at its
+arm's flange site with the same prefix; each cable (a flexcomp model, `cable_spec`)
+attached with the prefix `cable`. Every number enters the spec rounded as MJCF text
+would carry it (`xmlfmt.rounded`), and elements are added in the order the former text
+template had them, so the compiled model is the one the template gave, bit for bit.
 """
 
 from __future__ import annotations
@@ -18,22 +26,23 @@ import numpy as np
 import numpy.typing as npt
 
 from bt_cable.robots.pose import Pose
-from bt_cable.robots.ur5e.mjcf import COMPILER, ArmMjcf, arm_mjcf
+from bt_cable.robots.ur5e.mjcf import arm_mjcf, arm_spec
 from bt_cable.sim.scene.cables import (
+    CABLE_PREFIX,
     Bundle,
     CablePhysics,
     CableRoute,
     Discretisation,
     Ranges,
     cable_kind,
-    cable_xml,
+    cable_spec,
     make_rest_shape_straight,
     route_cables,
 )
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
-from bt_cable.sim.scene.switch import SwitchLayout, switch_xml
-from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf
-from bt_cable.sim.scene.xmlfmt import num, vec
+from bt_cable.sim.scene.switch import StaticBox, SwitchLayout, add_box, add_switch
+from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf, tool_spec
+from bt_cable.sim.scene.xmlfmt import rounded, rounded_vec
 from bt_cable.task import (
     N_PORTS,
     PORT_HEIGHT,
@@ -69,8 +78,9 @@ default ones, and every 5 ms configuration failed; on this scene (straight rest 
 graded rods) CG at 4 ms failed all 5 small scenes (cables flung metres away on 3) and cost
 more than Newton, so neither preset uses it. CG stays an option (`solver="cg"`)."""
 
-SOLVERS: dict[str, str] = {"newton": "Newton", "cg": "CG"}
-"""Constraint solver names accepted in SceneConfig, and their MJCF spelling."""
+SOLVERS: dict[str, mujoco.mjtSolver] = {"newton": mujoco.mjtSolver.mjSOL_NEWTON,
+                                         "cg": mujoco.mjtSolver.mjSOL_CG}
+"""Constraint solver names accepted in SceneConfig, and MuJoCo's."""
 
 _YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
@@ -263,10 +273,12 @@ class ArmNames:
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """A generated scene: the MJCF and everything a backend or evaluator needs to know.
+    """A generated scene: every draw, and everything a backend or evaluator needs to know.
+
+    Plain data (picklable): `assemble` turns it into a `mujoco.MjSpec`, `build` into a
+    compiled model.
 
     Attributes:
-        xml: Complete MJCF document.
         config: The resolved config.
         layout: Switch and port poses.
         target_port: Target port number.
@@ -284,9 +296,10 @@ class SceneSpec:
         overview_camera: A fixed camera looking at the switch.
         eval_camera: A fixed camera on the target port's axis, for the clearance metric
             before and after a policy (independent of where the robots are).
+        debris: Extra static boxes in the switch body (switch frame), e.g. something
+            stuck in a cage; none in a generated scene.
     """
 
-    xml: str
     config: SceneConfig
     layout: SwitchLayout
     target_port: int
@@ -303,6 +316,7 @@ class SceneSpec:
     camera: str | None
     overview_camera: str
     eval_camera: str = "clearance_eval"
+    debris: tuple[StaticBox, ...] = ()
 
     @property
     def target_cable_flex_id(self) -> int | None:
@@ -344,14 +358,27 @@ def cable_ports(target_port: int, n_cables: int, occupied_target: bool) -> list[
     return chosen[:n_cables]
 
 
-def _arm_names(arm: ArmMjcf, tool: ToolMjcf, base: tuple[float, float, float],
+_ARM = arm_mjcf("")
+"""The UR5e, unprefixed at the origin: the scene attaches it with a prefix and a pose."""
+_TOOLS: dict[str, ToolMjcf] = {CHOPSTICK_PREFIX: chopstick_mjcf(""),
+                               GRIPPER_PREFIX: gripper_mjcf("")}
+"""The tool of each arm, unprefixed: attached at its arm's flange with the arm's prefix."""
+
+
+def _arm_names(prefix: str, base: tuple[float, float, float],
                park: tuple[float, ...]) -> ArmNames:
+    arm, tool = _ARM, _TOOLS[prefix]
     rot = np.diag([-1.0, -1.0, 1.0])  # yaw pi: the arm's base x points away from the switch
-    return ArmNames(prefix=arm.prefix, joints=arm.joint_names, actuators=arm.actuator_names,
-                    base_body=arm.base_body, flange_site=arm.flange_site,
-                    force_sensor=arm.force_sensor, torque_sensor=arm.torque_sensor,
-                    tcp_site=tool.tcp_site, tool_actuator=tool.actuator_name,
-                    tool_joints=tool.joint_names, base_pose_world=Pose(rot, np.array(base)),
+
+    def p(names: tuple[str, ...]) -> tuple[str, ...]:
+        return tuple(prefix + n for n in names)
+
+    return ArmNames(prefix=prefix, joints=p(arm.joint_names), actuators=p(arm.actuator_names),
+                    base_body=prefix + arm.base_body, flange_site=prefix + arm.flange_site,
+                    force_sensor=prefix + arm.force_sensor,
+                    torque_sensor=prefix + arm.torque_sensor,
+                    tcp_site=prefix + tool.tcp_site, tool_actuator=prefix + tool.actuator_name,
+                    tool_joints=p(tool.joint_names), base_pose_world=Pose(rot, np.array(base)),
                     park_qpos=park)
 
 
@@ -384,78 +411,16 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
                              is_target=r.port == cfg.target_port, route=r)
                    for i, r in enumerate(routes))
 
-    overview_pos = np.asarray(cfg.switch_face_center) + np.array([-0.55, -0.25, 0.25])
-    target = layout.port(cfg.target_port).pose_world
-    # The evaluation camera: fixed on the target port's axis, looking into it, image x
-    # along port x and image down along port y (MuJoCo cameras look along their -z, with
-    # their y up).
-    eval_pos = target.translated_local([0.0, 0.0, -EVAL_CAMERA_DISTANCE]).translation
-    eval_axes = np.concatenate([target.rotation[:, 0], -target.rotation[:, 1]])
-    world: list[str] = [
-        '<light name="key" pos="0.2 0.4 1.6" dir="0.3 -0.2 -1" directional="true" '
-        'diffuse="0.7 0.7 0.7" castshadow="false"/>',
-        '<light name="fill" pos="-0.4 -0.6 1.0" dir="0.6 0.3 -0.5" directional="true" '
-        'diffuse="0.35 0.35 0.35" castshadow="false"/>',
-        '<geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba="0.5 0.5 0.52 1" '
-        'contype="1" conaffinity="3"/>',
-        '<geom name="shared_base" type="box" pos="0 0 -0.375" size="0.3 0.55 0.375" '
-        'rgba="0.35 0.36 0.4 1" contype="1" conaffinity="3"/>',
-        f'<camera name="overview" pos="{vec(overview_pos)}" '
-        f'xyaxes="0.4 -0.92 0 0.36 0.16 0.92" fovy="45"/>',
-        f'<camera name="{EVAL_CAMERA}" pos="{vec(eval_pos)}" xyaxes="{vec(eval_axes)}" '
-        f'fovy="{num(EVAL_CAMERA_FOVY_DEG)}"/>',
-        switch_xml(layout, ports),
-    ]
-    actuators: list[str] = []
-    sensors: list[str] = []
-    equalities: list[str] = []
-    tendons: list[str] = []
-    contacts: list[str] = []
     chop_names = grip_names = None
     camera = None
     if cfg.with_arms:
-        chop_tool = chopstick_mjcf(CHOPSTICK_PREFIX)
-        grip_tool = gripper_mjcf(GRIPPER_PREFIX)
-        chop_arm = arm_mjcf(CHOPSTICK_PREFIX, base_pos=cfg.chopstick_base, base_quat=_YAW_PI,
-                            tool_xml=chop_tool.body)
-        grip_arm = arm_mjcf(GRIPPER_PREFIX, base_pos=cfg.gripper_base, base_quat=_YAW_PI,
-                            tool_xml=grip_tool.body)
-        for arm, tool in ((chop_arm, chop_tool), (grip_arm, grip_tool)):
-            world.append(arm.worldbody)
-            actuators += [arm.actuator, tool.actuator]
-            sensors.append(arm.sensor)
-            equalities.append(tool.equality)
-            tendons.append(tool.tendon)
-            contacts.append(tool.contact)
-        chop_names = _arm_names(chop_arm, chop_tool, cfg.chopstick_base, PARK_QPOS)
-        grip_names = _arm_names(grip_arm, grip_tool, cfg.gripper_base,
-                                GRIPPER_PARK_QPOS)
-        camera = grip_tool.camera
-    world += [cable_xml(r, cfg.physics, edge_timeconst=2.0 * cfg.timestep) for r in routes]
-
-    def section(tag: str, items: list[str]) -> str:
-        body = "\n".join(s for s in items if s)
-        return f"<{tag}>\n{body}\n</{tag}>\n" if body else ""
-
-    xml = (
-        f'<mujoco model="bt_cable_cell">\n{COMPILER}\n'
-        f'<option timestep="{num(cfg.timestep)}" integrator="discrete" '
-        f'solver="{SOLVERS[str(cfg.solver)]}" '
-        f'tolerance="1e-6" gravity="0 0 -9.81"/>\n'
-        '<visual>\n<global offwidth="1280" offheight="960"/>\n'
-        '<quality shadowsize="0" offsamples="0"/>\n<headlight ambient="0.35 0.35 0.35" '
-        'diffuse="0.4 0.4 0.4"/>\n</visual>\n'
-        + section("worldbody", world)
-        + section("tendon", tendons)
-        + section("equality", equalities)
-        + section("contact", contacts)
-        + section("actuator", actuators)
-        + section("sensor", sensors)
-        + "</mujoco>\n")
+        chop_names = _arm_names(CHOPSTICK_PREFIX, cfg.chopstick_base, PARK_QPOS)
+        grip_names = _arm_names(GRIPPER_PREFIX, cfg.gripper_base, GRIPPER_PARK_QPOS)
+        camera = GRIPPER_PREFIX + _TOOLS[GRIPPER_PREFIX].camera
 
     target_port = layout.port(cfg.target_port)
     return SceneSpec(
-        xml=xml, config=cfg, layout=layout, target_port=cfg.target_port,
+        config=cfg, layout=layout, target_port=cfg.target_port,
         target_site=target_port.site, target_pose_world=target_port.pose_world,
         port_width=PORT_WIDTH, port_height=PORT_HEIGHT, occupied_ports=tuple(sorted(ports)),
         cables=cables, target_cable=next((c.name for c in cables if c.is_target), None),
@@ -463,16 +428,129 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator) -> SceneSpec:
         overview_camera="overview", eval_camera=EVAL_CAMERA)
 
 
+def _xyaxes(alt: mujoco.MjsOrientation, xyaxes: Array | tuple[float, ...]) -> None:
+    alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    alt.xyaxes = rounded_vec(np.asarray(xyaxes, dtype=float))
+
+
+def _add_light(world: mujoco.MjsBody, name: str, pos: tuple[float, ...],
+               direction: tuple[float, ...], diffuse: float) -> None:
+    light = world.add_light()
+    light.name = name
+    light.pos = list(pos)
+    light.dir = list(direction)
+    light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    light.diffuse = [diffuse] * 3
+    light.castshadow = False
+
+
+def _add_static_geom(world: mujoco.MjsBody, name: str, type_: mujoco.mjtGeom,
+                     pos: tuple[float, ...], size: tuple[float, ...],
+                     rgba: tuple[float, ...]) -> None:
+    geom = world.add_geom()
+    geom.name = name
+    geom.type = type_
+    geom.pos = list(pos)
+    geom.size = list(size)
+    geom.rgba = list(rgba)
+    geom.contype = 1
+    geom.conaffinity = 3
+
+
+def _add_camera(world: mujoco.MjsBody, name: str, pos: Array,
+                xyaxes: Array | tuple[float, ...], fovy: float) -> None:
+    cam = world.add_camera()
+    cam.name = name
+    cam.pos = rounded_vec(pos)
+    _xyaxes(cam.alt, xyaxes)
+    cam.fovy = rounded(fovy)
+
+
+def _attach_arm(scene: mujoco.MjSpec, prefix: str, base: tuple[float, float, float]) -> None:
+    """Attach a UR5e at a frame at `base` (yaw pi) and its tool at its flange site."""
+    frame = scene.worldbody.add_frame()
+    frame.pos = list(np.asarray(base, dtype=float))
+    frame.quat = list(_YAW_PI)
+    scene.attach(arm_spec(_ARM), prefix=prefix, frame=frame)
+    flange = scene.site(prefix + _ARM.flange_site)
+    scene.attach(tool_spec(_TOOLS[prefix]), prefix=prefix, site=flange)
+
+
+def assemble(spec: SceneSpec) -> mujoco.MjSpec:
+    """The MjSpec of a generated scene (a fresh one on every call: edit it, compile it).
+
+    Raises:
+        SceneBuildError: If a component model does not parse or attach.
+    """
+    cfg = spec.config
+    assert cfg.physics is not None  # set by resolved()
+    scene = mujoco.MjSpec()
+    scene.modelname = "bt_cable_cell"
+    scene.compiler.degree = False
+    opt = scene.option
+    opt.timestep = rounded(cfg.timestep)
+    opt.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+    opt.solver = SOLVERS[str(cfg.solver)]
+    opt.tolerance = 1e-6
+    opt.gravity = [0.0, 0.0, -9.81]
+    vis = scene.visual
+    vis.global_.offwidth, vis.global_.offheight = 1280, 960
+    vis.quality.shadowsize, vis.quality.offsamples = 0, 0
+    vis.headlight.ambient = [0.35] * 3
+    vis.headlight.diffuse = [0.4] * 3
+
+    world = scene.worldbody
+    _add_light(world, "key", (0.2, 0.4, 1.6), (0.3, -0.2, -1.0), 0.7)
+    _add_light(world, "fill", (-0.4, -0.6, 1.0), (0.6, 0.3, -0.5), 0.35)
+    _add_static_geom(world, "floor", mujoco.mjtGeom.mjGEOM_PLANE, (0.0, 0.0, -0.75),
+                     (3.0, 3.0, 0.1), (0.5, 0.5, 0.52, 1.0))
+    _add_static_geom(world, "shared_base", mujoco.mjtGeom.mjGEOM_BOX, (0.0, 0.0, -0.375),
+                     (0.3, 0.55, 0.375), (0.35, 0.36, 0.4, 1.0))
+    overview_pos = np.asarray(cfg.switch_face_center) + np.array([-0.55, -0.25, 0.25])
+    _add_camera(world, spec.overview_camera, overview_pos, (0.4, -0.92, 0.0, 0.36, 0.16, 0.92),
+                45.0)
+    # The evaluation camera: fixed on the target port's axis, looking into it, image x
+    # along port x and image down along port y (MuJoCo cameras look along their -z, with
+    # their y up).
+    target = spec.target_pose_world
+    eval_pos = target.translated_local([0.0, 0.0, -EVAL_CAMERA_DISTANCE]).translation
+    eval_axes = np.concatenate([target.rotation[:, 0], -target.rotation[:, 1]])
+    _add_camera(world, spec.eval_camera, eval_pos, eval_axes, EVAL_CAMERA_FOVY_DEG)
+    switch = add_switch(world, spec.layout, spec.occupied_ports)
+    for box in spec.debris:
+        add_box(switch, box)
+    try:
+        if cfg.with_arms:
+            _attach_arm(scene, CHOPSTICK_PREFIX, cfg.chopstick_base)
+            _attach_arm(scene, GRIPPER_PREFIX, cfg.gripper_base)
+        for cable in spec.cables:
+            scene.attach(cable_spec(cable.route, cfg.physics,
+                                    edge_timeconst=2.0 * cfg.timestep),
+                         prefix=CABLE_PREFIX, frame=world.add_frame())
+    except ValueError as exc:
+        raise SceneBuildError(f"scene assembly failed: {exc}") from exc
+    return scene
+
+
+def compile_scene(spec: SceneSpec) -> mujoco.MjModel:
+    """Assemble and compile a scene, as generated (cable rest shapes as routed).
+
+    Raises:
+        SceneBuildError: If MuJoCo rejects the scene.
+    """
+    try:
+        return assemble(spec).compile()
+    except ValueError as exc:
+        raise SceneBuildError(f"generated scene does not compile: {exc}") from exc
+
+
 def build(spec: SceneSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """Compile a scene and put the arms in their park pose (tools closed).
 
     Raises:
-        SceneBuildError: If MuJoCo rejects the XML or the flex ids differ from the spec.
+        SceneBuildError: If MuJoCo rejects the scene or the flex ids differ from the spec.
     """
-    try:
-        model = mujoco.MjModel.from_xml_string(spec.xml)
-    except ValueError as exc:
-        raise SceneBuildError(f"generated scene does not compile: {exc}") from exc
+    model = compile_scene(spec)
     for cable in spec.cables:
         fid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, cable.name)
         if fid != cable.flex_id:

@@ -9,7 +9,8 @@ module that arrives within about the chamfer size of the axis.
 The 2 x 16 stacked port pitch (21.5 mm horizontal, 13.0 mm vertical between row centres)
 is a plausible value for ganged, stacked QSFP cages, not a number read from a datasheet.
 The panel's numbers (rows, columns, pitch, opening, depth, lead-in, numbering and the port
-frame) are the task's vocabulary, `bt_cable.task.ports`; this module builds the MJCF.
+frame) are the task's vocabulary, `bt_cable.task.ports`; this module adds the switch to a
+`mujoco.MjSpec` (`add_switch`), element by element with typed fields.
 
 Frames:
     switch frame: origin at the centre of the port face; +x into the switch (away from the
@@ -28,13 +29,14 @@ from __future__ import annotations
 from collections.abc import Collection
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from bt_cable.perception.clearance import Box
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.scene.errors import SceneConfigError
-from bt_cable.sim.scene.xmlfmt import num, vec
+from bt_cable.sim.scene.xmlfmt import rounded, rounded_vec
 from bt_cable.task import (
     LEAD_IN,
     N_COLS,
@@ -93,8 +95,10 @@ RACK_POST_SPAN = (-0.75, 0.85)
 
 # Contact bits shared by every scene element: static scenery (1), cables (2).
 # Arm and tool geoms use contype=1/conaffinity=1 like the arm model.
-STATIC_CONTACT = 'contype="1" conaffinity="3"'
-"""Contact attributes of static scenery: collides with arms/tools (1) and cables (2)."""
+STATIC_CONTYPE = 1
+"""contype of static scenery (bit 1)."""
+STATIC_CONAFFINITY = 3
+"""conaffinity of static scenery: collides with arms/tools (1) and cables (2)."""
 
 @dataclass(frozen=True)
 class Port:
@@ -167,17 +171,64 @@ class SwitchLayout:
         return RACK_POST_INNER + 0.5 * RACK_POST_WIDTH
 
 
-def _box(name: str, center: Array, half: Array, rgba: str, extra: str = "") -> str:
-    return (f'<geom name="{name}" type="box" pos="{vec(center)}" size="{vec(half)}" '
-            f'rgba="{rgba}" {STATIC_CONTACT}{extra}/>')
+Rgba = tuple[float, float, float, float]
 
 
-_CHASSIS_RGBA = "0.16 0.17 0.18 1"
-_CAGE_RGBA = "0.55 0.56 0.58 1"
-_RACK_RGBA = "0.08 0.08 0.09 1"
-_XCVR_RGBA = "0.72 0.73 0.75 1"
-_CONNECTOR_RGBA = "0.25 0.45 0.75 1"
-_TAB_RGBA = "0.85 0.55 0.15 1"
+@dataclass(frozen=True)
+class StaticBox:
+    """A static box geom: scenery, e.g. the cage walls.
+
+    Attributes:
+        name: Geom name.
+        center: Centre in its body's frame [m].
+        half: Half sizes [m].
+        rgba: Colour.
+        quat: Orientation in its body's frame (w, x, y, z), or None for the body's axes.
+    """
+
+    name: str
+    center: Array
+    half: Array
+    rgba: Rgba
+    quat: tuple[float, float, float, float] | None = None
+
+
+def _static_geom(body: mujoco.MjsBody, name: str, type_: mujoco.mjtGeom, rgba: Rgba,
+                 size: Array | list[float]) -> mujoco.MjsGeom:
+    geom = body.add_geom()
+    geom.name = name
+    geom.type = type_
+    geom.size[: len(size)] = rounded_vec(size)
+    geom.rgba = list(rgba)
+    geom.contype = STATIC_CONTYPE
+    geom.conaffinity = STATIC_CONAFFINITY
+    return geom
+
+
+def add_box(body: mujoco.MjsBody, box: StaticBox) -> mujoco.MjsGeom:
+    """Add the static box `box` to `body` (sizes rounded like all scene numbers)."""
+    geom = _static_geom(body, box.name, mujoco.mjtGeom.mjGEOM_BOX, box.rgba, box.half)
+    geom.pos = rounded_vec(box.center)
+    if box.quat is not None:
+        geom.quat = rounded_vec(np.array(box.quat))
+    return geom
+
+
+def _box(name: str, center: Array, half: Array, rgba: Rgba,
+         quat: tuple[float, float, float, float] | None = None) -> StaticBox:
+    return StaticBox(name, np.asarray(center, dtype=float), np.asarray(half, dtype=float),
+                     rgba, quat)
+
+
+_CHASSIS_RGBA: Rgba = (0.16, 0.17, 0.18, 1.0)
+_CAGE_RGBA: Rgba = (0.55, 0.56, 0.58, 1.0)
+_RACK_RGBA: Rgba = (0.08, 0.08, 0.09, 1.0)
+_XCVR_RGBA: Rgba = (0.72, 0.73, 0.75, 1.0)
+_CONNECTOR_RGBA: Rgba = (0.25, 0.45, 0.75, 1.0)
+_TAB_RGBA: Rgba = (0.85, 0.55, 0.15, 1.0)
+_PORT_SITE_RGBA: Rgba = (1.0, 0.0, 0.0, 1.0)
+_PORT_XYAXES = (0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+"""Port frame axes (x, y) in the switch frame: x right and y down as seen from the robots."""
 
 
 _Q45_Z = (0.9238795325112867, 0.0, 0.0, 0.3826834323650898)
@@ -186,7 +237,7 @@ _Q45_Y = (0.9238795325112867, 0.0, 0.3826834323650898, 0.0)
 """Quaternion of a 45-degree turn about the switch y axis."""
 
 
-def _port_geoms(port: Port) -> list[str]:
+def _port_geoms(port: Port) -> list[StaticBox]:
     """The cage: four thin walls around the opening with a lead-in chamfer, switch frame.
 
     Each wall is a box from `LEAD_IN` behind the face to the end stop, a box filling the
@@ -235,13 +286,12 @@ def _port_geoms(port: Port) -> list[str]:
         "left": (np.array([e, 0.5 * w + e, 0.0]), np.array([r, r, 0.5 * h]), _Q45_Z),
         "right": (np.array([e, -0.5 * w - e, 0.0]), np.array([r, r, 0.5 * h]), _Q45_Z),
     }
-    out += [_box(f"{port.name}_lead_in_{k}", c + off, half, _CAGE_RGBA,
-                 f' quat="{vec(np.array(q))}"')
+    out += [_box(f"{port.name}_lead_in_{k}", c + off, half, _CAGE_RGBA, q)
             for k, (off, half, q) in chamfers.items()]
     return out
 
 
-def _chassis_geoms() -> list[str]:
+def _chassis_geoms() -> list[StaticBox]:
     hw, hh = 0.5 * CHASSIS_WIDTH, 0.5 * CHASSIS_HEIGHT
     ay = 0.5 * N_COLS * PORT_PITCH_X
     az = 0.5 * N_ROWS * PORT_PITCH_Y
@@ -261,7 +311,7 @@ def _chassis_geoms() -> list[str]:
     return out
 
 
-def _rack_geoms(layout: SwitchLayout) -> list[str]:
+def _rack_geoms(layout: SwitchLayout) -> list[StaticBox]:
     z0, z1 = RACK_POST_SPAN
     out = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -277,8 +327,10 @@ def _rack_geoms(layout: SwitchLayout) -> list[str]:
     return out
 
 
-def transceiver_xml(port: Port, layout: SwitchLayout) -> str:
-    """A seated transceiver with MPO connector, boot and pull tab (static body).
+def add_transceiver(switch: mujoco.MjsBody, port: Port,
+                    layout: SwitchLayout) -> mujoco.MjsBody:
+    """Add a seated transceiver with MPO connector, boot and pull tab (a static body) to
+    the switch body.
 
     The body frame is the port frame; the cable leaves the boot at port z
     `-CABLE_START_OFFSET`.
@@ -287,26 +339,30 @@ def transceiver_xml(port: Port, layout: SwitchLayout) -> str:
     z_front = -XCVR_PROTRUSION
     z_conn = z_front - CONNECTOR_LENGTH
     z_boot = z_conn - BOOT_LENGTH
-    geoms = [
-        (f'<geom name="{port.name}_xcvr_module" type="box" '
-         f'pos="0 0 {num(0.5 * (z_front + PORT_DEPTH))}" '
-         f'size="{vec([0.5 * XCVR_WIDTH, 0.5 * XCVR_HEIGHT, 0.5 * XCVR_LENGTH])}" '
-         f'rgba="{_XCVR_RGBA}" {STATIC_CONTACT}/>'),
-        (f'<geom name="{port.name}_xcvr_connector" type="box" '
-         f'pos="0 0 {num(0.5 * (z_front + z_conn))}" '
-         f'size="{vec([*_CONNECTOR_HALF, 0.5 * CONNECTOR_LENGTH])}" '
-         f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
-        (f'<geom name="{port.name}_xcvr_boot" type="cylinder" '
-         f'fromto="0 0 {num(z_conn)} 0 0 {num(z_boot)}" size="{num(_BOOT_RADIUS)}" '
-         f'rgba="{_CONNECTOR_RGBA}" {STATIC_CONTACT}/>'),
-        (f'<geom name="{port.name}_xcvr_tab" type="box" '
-         f'pos="0 {num(0.5 * XCVR_HEIGHT - _TAB_HALF[1])} '
-         f'{num(z_front - 0.5 * PULL_TAB_LENGTH)}" '
-         f'size="{vec([*_TAB_HALF, 0.5 * PULL_TAB_LENGTH])}" '
-         f'rgba="{_TAB_RGBA}" {STATIC_CONTACT}/>'),
-    ]
-    return (f'<body name="{port.transceiver_body}" pos="{vec(rel)}" xyaxes="0 -1 0 0 0 -1">\n'
-            + "\n".join(geoms) + "\n</body>")
+    body = switch.add_body()
+    body.name = port.transceiver_body
+    body.pos = rounded_vec(rel)
+    _set_xyaxes(body.alt, _PORT_XYAXES)
+    add_box(body, _box(f"{port.name}_xcvr_module",
+                       np.array([0.0, 0.0, 0.5 * (z_front + PORT_DEPTH)]),
+                       np.array([0.5 * XCVR_WIDTH, 0.5 * XCVR_HEIGHT, 0.5 * XCVR_LENGTH]),
+                       _XCVR_RGBA))
+    add_box(body, _box(f"{port.name}_xcvr_connector",
+                       np.array([0.0, 0.0, 0.5 * (z_front + z_conn)]),
+                       np.array([*_CONNECTOR_HALF, 0.5 * CONNECTOR_LENGTH]), _CONNECTOR_RGBA))
+    boot = _static_geom(body, f"{port.name}_xcvr_boot", mujoco.mjtGeom.mjGEOM_CYLINDER,
+                        _CONNECTOR_RGBA, [_BOOT_RADIUS])
+    boot.fromto = rounded_vec([0.0, 0.0, z_conn, 0.0, 0.0, z_boot])
+    add_box(body, _box(f"{port.name}_xcvr_tab",
+                       np.array([0.0, 0.5 * XCVR_HEIGHT - _TAB_HALF[1],
+                                 z_front - 0.5 * PULL_TAB_LENGTH]),
+                       np.array([*_TAB_HALF, 0.5 * PULL_TAB_LENGTH]), _TAB_RGBA))
+    return body
+
+
+def _set_xyaxes(alt: mujoco.MjsOrientation, xyaxes: tuple[float, ...]) -> None:
+    alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    alt.xyaxes = list(xyaxes)
 
 
 def attached_plug_boxes(straight_cable: float, margin: float = 0.001) -> tuple[Box, ...]:
@@ -336,24 +392,43 @@ def attached_plug_boxes(straight_cable: float, margin: float = 0.001) -> tuple[B
             box(r, r, z_cable, z_conn))
 
 
-def switch_xml(layout: SwitchLayout, occupied: Collection[int]) -> str:
-    """Worldbody fragment: rack posts, switch chassis, port recesses, port sites, transceivers.
+def add_switch(world: mujoco.MjsBody, layout: SwitchLayout,
+               occupied: Collection[int]) -> mujoco.MjsBody:
+    """Add the switch body: rack posts, chassis, port recesses, port sites, transceivers.
 
     Args:
+        world: The body the switch is placed in (the world body: the switch frame is
+            placed by translation only).
         layout: Where the switch is.
         occupied: Port numbers with a seated transceiver.
+
+    Returns:
+        The switch body (frame: the switch frame).
     """
     for n in occupied:
         port_position(n)
-    lines = [f'<body name="switch" pos="{vec(layout.face_center_world)}">']
-    lines += _chassis_geoms()
-    lines += _rack_geoms(layout)
+    switch = world.add_body()
+    switch.name = "switch"
+    switch.pos = rounded_vec(layout.face_center_world)
+    for box in _chassis_geoms() + _rack_geoms(layout):
+        add_box(switch, box)
     for port in layout.ports:
-        lines += _port_geoms(port)
-        c = port_center_switch(port.row, port.col)
-        lines.append(f'<site name="{port.site}" pos="{vec(c)}" xyaxes="0 -1 0 0 0 -1" '
-                     f'size="0.002" group="4" rgba="1 0 0 1"/>')
+        for box in _port_geoms(port):
+            add_box(switch, box)
+        site = switch.add_site()
+        site.name = port.site
+        site.pos = rounded_vec(port_center_switch(port.row, port.col))
+        _set_xyaxes(site.alt, _PORT_XYAXES)
+        site.size[0] = rounded(0.002)
+        site.group = 4
+        site.rgba = list(_PORT_SITE_RGBA)
     for n in sorted(set(occupied)):
-        lines.append(transceiver_xml(layout.port(n), layout))
-    lines.append("</body>")
-    return "\n".join(lines)
+        add_transceiver(switch, layout.port(n), layout)
+    return switch
+
+
+def switch_spec(layout: SwitchLayout, occupied: Collection[int]) -> mujoco.MjSpec:
+    """A model holding only the switch of `layout` (e.g. to check the panel on its own)."""
+    spec = mujoco.MjSpec()
+    add_switch(spec.worldbody, layout, occupied)
+    return spec

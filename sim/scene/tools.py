@@ -1,7 +1,8 @@
 """End-effector MJCF: the chopstick tool, the 2F-85-like gripper with a QSFP, the wrist camera.
 
-Every fragment is written in the flange frame (+z out of the flange) and pasted into the
-arm's flange body. Each tool's TCP site has +z along the tool axis; for the gripper the
+Each tool is a small MJCF model of its own (`tool_spec`), written in the flange frame (+z
+out of the flange), that the scene attaches at the arm's flange site with the arm's name
+prefix. Each tool's TCP site has +z along the tool axis; for the gripper the
 TCP frame equals the port frame (x right, y down, z into the switch) when the held
 transceiver is aligned for insertion.
 
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from bt_cable.sim.scene.switch import XCVR_HEIGHT, XCVR_LENGTH, XCVR_WIDTH
@@ -102,11 +104,11 @@ class ToolMjcf:
     """XML fragments and element names of one tool.
 
     Attributes:
-        body: Paste inside the arm's flange body.
-        actuator: Paste inside `<actuator>`.
-        equality: Paste inside `<equality>`.
-        tendon: Paste inside `<tendon>`.
-        contact: Paste inside `<contact>` (pair exclusions).
+        body: The tool's body tree (the `<worldbody>` of its model).
+        actuator: Its `<actuator>` elements.
+        equality: Its `<equality>` elements.
+        tendon: Its `<tendon>` elements.
+        contact: Its `<contact>` elements (pair exclusions).
         tcp_site: Site at the TCP, +z along the tool axis.
         actuator_name: The tool's actuator.
         joint_names: The tool's joints.
@@ -272,3 +274,19 @@ def gripper_mjcf(prefix: str) -> ToolMjcf:
     return ToolMjcf(body=body, actuator=actuator, equality=equality, tendon=tendon,
                     contact=contact, tcp_site=f"{p}gripper_tcp", actuator_name=f"{p}gripper",
                     joint_names=(left, right), camera=camera)
+
+
+def tool_spec(tool: ToolMjcf) -> mujoco.MjSpec:
+    """The tool as a model of its own, to attach at a flange site (`mujoco.MjSpec.attach`).
+
+    Generate the tool unprefixed (`chopstick_mjcf("")`) and give the prefix when
+    attaching it.
+    """
+    def section(tag: str, body: str) -> str:
+        return f"<{tag}>\n{body}\n</{tag}>\n" if body else ""
+
+    return mujoco.MjSpec.from_string(
+        '<mujoco model="tool">\n<compiler angle="radian"/>\n'
+        + section("worldbody", tool.body) + section("tendon", tool.tendon)
+        + section("equality", tool.equality) + section("contact", tool.contact)
+        + section("actuator", tool.actuator) + "</mujoco>\n")

@@ -1,4 +1,11 @@
-"""Deterministic number formatting for generated MJCF (same inputs, same bytes)."""
+"""Deterministic numbers for the scene: MJCF text (same inputs, same bytes) and the same
+values set on MjSpec fields.
+
+The scene's numbers are rounded to 7 significant digits wherever they enter the model,
+whether written into MJCF text (`num`, `vec`) or set on an `mujoco.MjSpec` element
+(`rounded`, `rounded_vec`): the value is the one the text carries, so a part moved from
+MJCF text to MjSpec fields compiles to the same bits.
+"""
 
 from __future__ import annotations
 
@@ -22,3 +29,13 @@ def vec(xs: Iterable[float] | Array) -> str:
     """A space-separated vector of numbers."""
     return " ".join(num(float(x)) for x in np.asarray(list(xs) if not isinstance(xs, np.ndarray)
                                                        else xs, dtype=float).reshape(-1))
+
+
+def rounded(x: float) -> float:
+    """`x` as `num` writes it (7 significant digits, tiny values 0)."""
+    return float(num(x))
+
+
+def rounded_vec(xs: Iterable[float] | Array) -> list[float]:
+    """Each number of `xs` as `vec` writes it."""
+    return [float(s) for s in vec(xs).split()]

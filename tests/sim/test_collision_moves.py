@@ -23,6 +23,7 @@ from bt_cable.leaves import ViewPort
 from bt_cable.robots.interface import MotionState
 from bt_cable.sim.backend import SettledScene, SimCell, create_backend_from, settle_scene
 from bt_cable.sim.collision_geometry import SimMoveChecker, cell_geometry
+from bt_cable.sim.scene import compile_scene
 
 pytestmark = pytest.mark.sim
 
@@ -149,7 +150,7 @@ def test_a_thousand_random_targets_are_reached_without_contact_or_refused(
     would refuse it too), or its joint path is swept in MuJoCo at 1.5 cm steps of travel
     and never touches the cell or the other arm."""
     checker = SimMoveChecker(cell).checker
-    model = mujoco.MjModel.from_xml_string(cell.spec.xml)  # kinematics only: no cables
+    model = compile_scene(cell.spec)  # kinematics only: no cables
     model.flex_contype[:] = 0
     model.flex_conaffinity[:] = 0
     data = mujoco.MjData(model)

@@ -10,6 +10,7 @@ from bt_cable.sim.scene import (
     EnvClass,
     SceneConfig,
     SceneConfigError,
+    assemble,
     build,
     generate_scene,
     settle,
@@ -56,13 +57,13 @@ def test_structured_has_a_bundle_per_row_and_chaotic_one() -> None:
     assert rows == {0: {0}, 1: {1}}
 
 
-def test_same_seed_same_xml_and_settled_state_new_seed_new_scene() -> None:
+def test_same_seed_same_model_and_settled_state_new_seed_new_scene() -> None:
     cfg = SceneConfig(preset="small", env_class="chaotic", port_state="occupied")
     a = generate_scene(cfg, np.random.default_rng(11))
     b = generate_scene(cfg, np.random.default_rng(11))
     c = generate_scene(cfg, np.random.default_rng(12))
-    assert a.xml == b.xml
-    assert a.xml != c.xml
+    assert assemble(a).to_xml() == assemble(b).to_xml()
+    assert assemble(a).to_xml() != assemble(c).to_xml()
     assert a.randomization() != c.randomization()
     (ma, da), (mb, db) = build(a), build(b)
     settle(ma, da, 0.2)

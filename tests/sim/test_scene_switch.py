@@ -8,7 +8,7 @@ import pytest
 
 from bt_cable.sim.scene import SceneSpec
 from bt_cable.sim.scene.errors import SceneConfigError
-from bt_cable.sim.scene.switch import SwitchLayout, switch_xml
+from bt_cable.sim.scene.switch import SwitchLayout, switch_spec
 from bt_cable.task import N_COLS, PORT_PITCH_X, PORT_PITCH_Y, TaskError, port_number, port_position
 
 
@@ -73,7 +73,7 @@ def test_numbering_round_trips_and_rejects_bad_ports() -> None:
     with pytest.raises(TaskError, match="row"):
         port_number(2, 0)
     with pytest.raises(TaskError):
-        switch_xml(SwitchLayout.at((0.7, 0.0, 0.3)), [0])
+        switch_spec(SwitchLayout.at((0.7, 0.0, 0.3)), [0])
 
 
 def test_transceivers_only_in_occupied_ports(small_occupied: tuple[SceneSpec, mujoco.MjModel,

@@ -15,21 +15,24 @@ from bt_cable.sim.scene.tools import (
     chopstick_mjcf,
     chopstick_separation,
     gripper_mjcf,
+    tool_spec,
 )
 
 pytestmark = pytest.mark.sim
 
 
 def _tool_model() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """Both tools on fixed mounts, the chopstick pointing down (gravity across nothing)."""
-    c, g = chopstick_mjcf("c_"), gripper_mjcf("g_")
-    xml = f"""<mujoco><compiler angle="radian"/>
-<option timestep="0.002" integrator="discrete" solver="Newton"/>
-<worldbody><body name="mount_c" pos="0 0 1" quat="0 1 0 0">{c.body}</body>
-<body name="mount_g" pos="0.5 0 1">{g.body}</body></worldbody>
-<tendon>{g.tendon}</tendon><equality>{c.equality}{g.equality}</equality>
-<contact>{c.contact}{g.contact}</contact><actuator>{c.actuator}{g.actuator}</actuator></mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
+    """Both tools on fixed mounts, the chopstick pointing down (gravity across nothing),
+    each attached as the scene attaches it (its own model, a name prefix)."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    for prefix, tool, pos, quat in (("c_", chopstick_mjcf(""), [0, 0, 1], [0, 1, 0, 0]),
+                                    ("g_", gripper_mjcf(""), [0.5, 0, 1], [1, 0, 0, 0])):
+        mount = spec.worldbody.add_body(name=f"mount_{prefix[0]}", pos=pos, quat=quat)
+        spec.attach(tool_spec(tool), prefix=prefix, frame=mount.add_frame())
+    model = spec.compile()
     return model, mujoco.MjData(model)
 
 

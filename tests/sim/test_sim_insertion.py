@@ -25,7 +25,7 @@ from bt_cable.cli.bt_run import main
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves import Align, Approach, InsertTransceiver, MoveToPreInsert, Search
 from bt_cable.sim.backend import SettledScene, SimCell, create_backend_from, settle_scene
-from bt_cable.sim.scene.switch import LEAD_IN, PORT_DEPTH, PORT_HEIGHT, XCVR_HEIGHT
+from bt_cable.sim.scene.switch import LEAD_IN, PORT_DEPTH, PORT_HEIGHT, XCVR_HEIGHT, StaticBox
 
 pytestmark = pytest.mark.sim
 
@@ -132,13 +132,8 @@ def test_insert_detects_a_jam_in_a_blocked_port(settled: SettledScene) -> None:
     spec = settled.spec
     block_world = spec.target_pose_world.apply(np.array([0.0, 0.0, 0.026]))
     center = block_world - spec.layout.face_center_world  # the switch body is not rotated
-    block = (f'<geom name="debris" type="box" pos="{center[0]} {center[1]} {center[2]}" '
-             f'size="0.004 0.004 0.002" contype="1" conaffinity="3"/>')
-    head = '<body name="switch" pos="'
-    at = spec.xml.index(head)
-    at = spec.xml.index("\n", at) + 1
-    blocked = dataclasses.replace(settled, spec=dataclasses.replace(
-        spec, xml=spec.xml[:at] + block + "\n" + spec.xml[at:]))
+    block = StaticBox("debris", center, np.array([0.004, 0.004, 0.002]), (0.5, 0.5, 0.5, 1.0))
+    blocked = dataclasses.replace(settled, spec=dataclasses.replace(spec, debris=(block,)))
     cell = create_backend_from(blocked, BackendOptions(
         seed=5, scene="small", cables=1,
         extra={"settle_time": 0.3, "port_noise": 0.0, "cable_contact": False}))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bt_cable.robots.hardware.config import TaskSetup, port_opening, port_pose_world
-from bt_cable.sim.scene.switch import SwitchLayout, switch_xml
+from bt_cable.sim.scene.switch import SwitchLayout, switch_spec
 from bt_cable.task import (
     ENV_CLASSES,
     N_PORTS,
@@ -33,8 +33,7 @@ def test_hardware_port_pose_is_the_sim_site_frame() -> None:
     """The hardware derives the target from the same panel the sim compiles."""
     center = (0.71, -0.02, 0.33)
     layout = SwitchLayout.at(center)
-    xml = (f"<mujoco><worldbody>{switch_xml(layout, [])}</worldbody></mujoco>")
-    model = mujoco.MjModel.from_xml_string(xml)
+    model = switch_spec(layout, []).compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     for number in (1, 16, N_PORTS):
