@@ -604,51 +604,57 @@ def cable_name(index: int) -> str:
     return f"{CABLE_PREFIX}{index:02d}"
 
 
-def cable_spec(route: CableRoute, physics: CablePhysics, *,
-               edge_timeconst: float) -> mujoco.MjSpec:
-    """A model holding one cable: a `<flexcomp>` rod for `route`, both end edges pinned to
-    the world, to attach into the scene with the prefix `CABLE_PREFIX`.
+def cables_spec(routes: Sequence[CableRoute], physics: CablePhysics, *,
+                edge_timeconst: float) -> mujoco.MjSpec:
+    """A model holding the cables: one `<flexcomp>` rod per route, both end edges pinned
+    to the world, to attach into the scene with the prefix `CABLE_PREFIX`.
 
-    The rod stays MJCF text parsed into a spec: in MuJoCo 4.1 `MjsBody.make_flex` takes
+    The rods stay MJCF text parsed into a spec: in MuJoCo 4.1 `MjsBody.make_flex` takes
     no vertex list, element list or pins (a `type="direct"` flexcomp), and building the
-    same rod from `add_flex`, bodies and joints by hand would repeat what the flexcomp
-    expansion does. The flexcomp in the cable's model is named by the cable's number, so
-    the attachment prefix gives it its scene name `route.name`.
+    same rods from `add_flex`, bodies and joints by hand would repeat what the flexcomp
+    expansion does. Each flexcomp is named by its cable's number, so that the attachment
+    prefix gives it its scene name `route.name`. One model for all cables: each
+    attachment costs time that grows with the scene, one is cheaper than one per cable.
 
     Args:
-        route: The cable's route (its vertices); `route.name` is `cable_name(i)`.
+        routes: The cables' routes (their vertices); each `route.name` is `cable_name(i)`.
         physics: The cable kind's material.
         edge_timeconst: Time constant of the constraint that keeps every edge at its
             length [s] (MuJoCo solref): a cable does not stretch, so the stiffest value
             the step resolves stably, two physics steps, stands for "inextensible".
 
     Raises:
-        SceneConfigError: Fewer than 3 segments, or a route not named `cable<ii>`.
+        SceneConfigError: A route with fewer than 3 segments, or not named `cable<ii>`.
+        SceneBuildError: If MuJoCo rejects the rods.
     """
-    n = len(route.points_world) - 1
-    if n < 3:
-        raise SceneConfigError(f"a cable needs at least 3 segments, got {n}")
-    number = route.name.removeprefix(CABLE_PREFIX)
-    if not (route.name.startswith(CABLE_PREFIX) and number.isdigit()):
-        raise SceneConfigError(
-            f"cable names must be {CABLE_PREFIX!r} and a number, got {route.name!r}")
-    mass = physics.linear_density * route.length
-    elements = " ".join(f"{i} {i + 1}" for i in range(n))
-    xml = (
-        '<mujoco model="cable">\n<worldbody>\n'
-        f'<flexcomp name="{number}" type="direct" dim="1" '
-        f'point="{vec(route.points_world.reshape(-1))}" element="{elements}" '
-        f'radius="{num(physics.radius)}" mass="{num(mass)}" rgba="{vec(route.rgba)}">\n'
-        f'<edge equality="true" solref="{num(edge_timeconst)} 1" solimp="0.99 0.999 0.001"/>\n'
-        f'<elasticity young="{num(physics.young)}" damping="{num(physics.damping)}"/>\n'
-        f'<contact {CABLE_CONTACT} condim="3" friction="{num(physics.friction)}" '
-        f'selfcollide="none"/>\n'
-        f'<pin id="0 1 {n - 1} {n}"/>\n'
-        '</flexcomp>\n</worldbody>\n</mujoco>\n')
+    rods = []
+    for route in routes:
+        n = len(route.points_world) - 1
+        if n < 3:
+            raise SceneConfigError(f"a cable needs at least 3 segments, got {n}")
+        number = route.name.removeprefix(CABLE_PREFIX)
+        if not (route.name.startswith(CABLE_PREFIX) and number.isdigit()):
+            raise SceneConfigError(
+                f"cable names must be {CABLE_PREFIX!r} and a number, got {route.name!r}")
+        mass = physics.linear_density * route.length
+        elements = " ".join(f"{i} {i + 1}" for i in range(n))
+        rods.append(
+            f'<flexcomp name="{number}" type="direct" dim="1" '
+            f'point="{vec(route.points_world.reshape(-1))}" element="{elements}" '
+            f'radius="{num(physics.radius)}" mass="{num(mass)}" rgba="{vec(route.rgba)}">\n'
+            f'<edge equality="true" solref="{num(edge_timeconst)} 1" '
+            'solimp="0.99 0.999 0.001"/>\n'
+            f'<elasticity young="{num(physics.young)}" damping="{num(physics.damping)}"/>\n'
+            f'<contact {CABLE_CONTACT} condim="3" friction="{num(physics.friction)}" '
+            f'selfcollide="none"/>\n'
+            f'<pin id="0 1 {n - 1} {n}"/>\n'
+            '</flexcomp>')
+    xml = '<mujoco model="cables">\n<worldbody>\n' + "\n".join(rods) + \
+        "\n</worldbody>\n</mujoco>\n"
     try:
         return mujoco.MjSpec.from_string(xml)
     except ValueError as exc:
-        raise SceneBuildError(f"cable {route.name!r} does not parse: {exc}") from exc
+        raise SceneBuildError(f"the cables do not parse: {exc}") from exc
 
 
 _BENDING_RECORD = 10

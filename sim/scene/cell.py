@@ -17,6 +17,7 @@ template had them, so the compiled model is the one the template gave, bit for b
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -35,12 +36,18 @@ from bt_cable.sim.scene.cables import (
     Discretisation,
     Ranges,
     cable_kind,
-    cable_spec,
+    cables_spec,
     make_rest_shape_straight,
     route_cables,
 )
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
-from bt_cable.sim.scene.switch import StaticBox, SwitchLayout, add_box, add_switch
+from bt_cable.sim.scene.switch import (
+    StaticBox,
+    SwitchLayout,
+    add_box,
+    add_switch,
+    add_transceiver,
+)
 from bt_cable.sim.scene.tools import ToolMjcf, chopstick_mjcf, gripper_mjcf, tool_spec
 from bt_cable.sim.scene.xmlfmt import rounded, rounded_vec
 from bt_cable.task import (
@@ -466,14 +473,45 @@ def _add_camera(world: mujoco.MjsBody, name: str, pos: Array,
     cam.fovy = rounded(fovy)
 
 
+@functools.cache
+def _component(name: str) -> mujoco.MjSpec:
+    """The parsed model of the arm ("arm") or of an arm's tool (its prefix); attach a copy
+    (an attachment keeps the spec it is given)."""
+    return arm_spec(_ARM) if name == "arm" else tool_spec(_TOOLS[name])
+
+
 def _attach_arm(scene: mujoco.MjSpec, prefix: str, base: tuple[float, float, float]) -> None:
     """Attach a UR5e at a frame at `base` (yaw pi) and its tool at its flange site."""
     frame = scene.worldbody.add_frame()
     frame.pos = list(np.asarray(base, dtype=float))
     frame.quat = list(_YAW_PI)
-    scene.attach(arm_spec(_ARM), prefix=prefix, frame=frame)
+    scene.attach(_component("arm").copy(), prefix=prefix, frame=frame)
     flange = scene.site(prefix + _ARM.flange_site)
-    scene.attach(tool_spec(_TOOLS[prefix]), prefix=prefix, site=flange)
+    scene.attach(_component(prefix).copy(), prefix=prefix, site=flange)
+
+
+@functools.cache
+def _static_scene(face_center: tuple[float, float, float]) -> mujoco.MjSpec:
+    """What every scene with the switch face at `face_center` shares: the model's name
+    and visual settings, the lights, floor and shared base, and the switch with its 32
+    empty cages (the same for every draw: assembled once, copied for each scene)."""
+    scene = mujoco.MjSpec()
+    scene.modelname = "bt_cable_cell"
+    scene.compiler.degree = False
+    vis = scene.visual
+    vis.global_.offwidth, vis.global_.offheight = 1280, 960
+    vis.quality.shadowsize, vis.quality.offsamples = 0, 0
+    vis.headlight.ambient = [0.35] * 3
+    vis.headlight.diffuse = [0.4] * 3
+    world = scene.worldbody
+    _add_light(world, "key", (0.2, 0.4, 1.6), (0.3, -0.2, -1.0), 0.7)
+    _add_light(world, "fill", (-0.4, -0.6, 1.0), (0.6, 0.3, -0.5), 0.35)
+    _add_static_geom(world, "floor", mujoco.mjtGeom.mjGEOM_PLANE, (0.0, 0.0, -0.75),
+                     (3.0, 3.0, 0.1), (0.5, 0.5, 0.52, 1.0))
+    _add_static_geom(world, "shared_base", mujoco.mjtGeom.mjGEOM_BOX, (0.0, 0.0, -0.375),
+                     (0.3, 0.55, 0.375), (0.35, 0.36, 0.4, 1.0))
+    add_switch(world, SwitchLayout.at(face_center), ())
+    return scene
 
 
 def assemble(spec: SceneSpec) -> mujoco.MjSpec:
@@ -484,28 +522,14 @@ def assemble(spec: SceneSpec) -> mujoco.MjSpec:
     """
     cfg = spec.config
     assert cfg.physics is not None  # set by resolved()
-    scene = mujoco.MjSpec()
-    scene.modelname = "bt_cable_cell"
-    scene.compiler.degree = False
+    scene = _static_scene(tuple(float(x) for x in cfg.switch_face_center)).copy()
     opt = scene.option
     opt.timestep = rounded(cfg.timestep)
     opt.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
     opt.solver = SOLVERS[str(cfg.solver)]
     opt.tolerance = 1e-6
     opt.gravity = [0.0, 0.0, -9.81]
-    vis = scene.visual
-    vis.global_.offwidth, vis.global_.offheight = 1280, 960
-    vis.quality.shadowsize, vis.quality.offsamples = 0, 0
-    vis.headlight.ambient = [0.35] * 3
-    vis.headlight.diffuse = [0.4] * 3
-
     world = scene.worldbody
-    _add_light(world, "key", (0.2, 0.4, 1.6), (0.3, -0.2, -1.0), 0.7)
-    _add_light(world, "fill", (-0.4, -0.6, 1.0), (0.6, 0.3, -0.5), 0.35)
-    _add_static_geom(world, "floor", mujoco.mjtGeom.mjGEOM_PLANE, (0.0, 0.0, -0.75),
-                     (3.0, 3.0, 0.1), (0.5, 0.5, 0.52, 1.0))
-    _add_static_geom(world, "shared_base", mujoco.mjtGeom.mjGEOM_BOX, (0.0, 0.0, -0.375),
-                     (0.3, 0.55, 0.375), (0.35, 0.36, 0.4, 1.0))
     overview_pos = np.asarray(cfg.switch_face_center) + np.array([-0.55, -0.25, 0.25])
     _add_camera(world, spec.overview_camera, overview_pos, (0.4, -0.92, 0.0, 0.36, 0.16, 0.92),
                 45.0)
@@ -516,16 +540,18 @@ def assemble(spec: SceneSpec) -> mujoco.MjSpec:
     eval_pos = target.translated_local([0.0, 0.0, -EVAL_CAMERA_DISTANCE]).translation
     eval_axes = np.concatenate([target.rotation[:, 0], -target.rotation[:, 1]])
     _add_camera(world, spec.eval_camera, eval_pos, eval_axes, EVAL_CAMERA_FOVY_DEG)
-    switch = add_switch(world, spec.layout, spec.occupied_ports)
+    switch = scene.body("switch")
+    for n in spec.occupied_ports:
+        add_transceiver(switch, spec.layout.port(n), spec.layout)
     for box in spec.debris:
         add_box(switch, box)
     try:
         if cfg.with_arms:
             _attach_arm(scene, CHOPSTICK_PREFIX, cfg.chopstick_base)
             _attach_arm(scene, GRIPPER_PREFIX, cfg.gripper_base)
-        for cable in spec.cables:
-            scene.attach(cable_spec(cable.route, cfg.physics,
-                                    edge_timeconst=2.0 * cfg.timestep),
+        if spec.cables:
+            scene.attach(cables_spec([c.route for c in spec.cables], cfg.physics,
+                                     edge_timeconst=2.0 * cfg.timestep),
                          prefix=CABLE_PREFIX, frame=world.add_frame())
     except ValueError as exc:
         raise SceneBuildError(f"scene assembly failed: {exc}") from exc
