@@ -370,7 +370,7 @@ def attached_plug_boxes(straight_cable: float, margin: float = 0.001) -> tuple[B
 
     The module outside the face, the MPO connector, the pull tab, and the boot followed
     by `straight_cable` [m] of cable leaving straight along the port axis (port -z),
-    each grown by `margin` [m] on every side: the geometry of `transceiver_xml`, for a
+    each grown by `margin` [m] on every side: the geometry of `add_transceiver`, for a
     camera that must not count the port's own plug and cable as occlusion.
     """
     if not (0.0 <= straight_cable <= 0.5 and 0.0 <= margin <= 0.02):
