@@ -34,10 +34,11 @@ from bt_cable.sim.scene.cell import SceneConfig, SceneSpec, build, generate_scen
 from bt_cable.sim.scene.switch import XCVR_HEIGHT
 from bt_cable.task import check_env_class, check_port_state
 
+log = logging.getLogger(__name__)
+
 #: A joint speed above this [rad/s or m/s] means the physics has diverged. Light cable
 #: twist DOFs can spin at a few thousand rad/s after settling and damp out harmlessly,
 #: so the bound sits well above that (MuJoCo itself flags 1e10).
-log = logging.getLogger(__name__)
 DIVERGENCE_SPEED = 1.0e5
 
 #: A cable edge longer than this multiple of its rest length means the physics has

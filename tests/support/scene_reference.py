@@ -1,8 +1,10 @@
 """The compiled scene and its settled state, recorded for a few seeds, to check that a
 change to how the scene is put together leaves the model and the physics as they were.
 
-`tests/sim/data/scene_reference.{json,npz}` were written by this module from the scene as
-the MJCF text template built it (commit 567ae53, before the MjSpec assembly). Rewrite them
+`tests/sim/data/scene_reference.{json,npz}` were first written by this module from the
+scene as the MJCF text template built it (commit 567ae53, before the MjSpec assembly; the
+assembled scene matched them bit for bit), then rewritten once on purpose when the
+chopstick arm's park changed (`PARK_QPOS`, 2026-12-17). Rewrite them
 (`python tests/support/scene_reference.py`) only when the scene is changed on purpose.
 """
 
