@@ -27,29 +27,32 @@ from bt_cable.params import DataRef, Dimension, Kind, Param
 _TREES = itertools.count(1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Output:
-    """A value a leaf type writes when it succeeds.
+    """A value a leaf type writes when it succeeds, declared like a parameter:
+    `Output("across", choices=("left", "right"), doc=...)`, `Output("offset", unit=LENGTH,
+    doc=...)`; the kind follows from `unit=` (a quantity) or `choices=`, else `kind=`.
 
     Attributes:
         name: The output's name (`across` in `{from: clutter.across}`).
         doc: One-line description, with the unit in brackets for quantities.
         kind: Value type (the parameter kinds: quantity, int, bool, choice, string).
-        dimension: Physical dimension (QUANTITY only); values are SI floats.
+        dimension: Physical dimension (QUANTITY only, the `unit=`); values are SI floats.
         choices: The values a CHOICE output takes.
     """
 
     name: str
     doc: str
-    kind: Kind = Kind.QUANTITY
-    dimension: Dimension | None = None
-    choices: tuple[str, ...] = ()
+    kind: Kind
+    dimension: Dimension | None
+    choices: tuple[str, ...]
 
-    def __post_init__(self) -> None:
-        if self.kind is Kind.QUANTITY and self.dimension is None:
-            raise ValueError(f"output '{self.name}': a quantity needs a dimension")
-        if self.kind is Kind.CHOICE and not self.choices:
-            raise ValueError(f"output '{self.name}': a choice needs choices")
+    def __init__(self, name: str, *, doc: str, unit: Dimension | None = None,
+                 kind: Kind | None = None, choices: tuple[str, ...] = ()) -> None:
+        # The same rules as a parameter's declaration (name, doc, kind from unit/choices).
+        probe = Param(name, doc=doc, unit=unit, kind=kind, choices=choices)
+        for attribute in ("name", "doc", "kind", "dimension", "choices"):
+            object.__setattr__(self, attribute, getattr(probe, attribute))
 
     @property
     def unit(self) -> str:

@@ -91,6 +91,11 @@ class RegistryError(BtCableError):
     """A node type was registered twice or is unknown."""
 
 
+class DeclarationError(RegistryError):
+    """A node type's declaration (a Param, a slot, the class itself) is incomplete or
+    contradicts itself: a programming error, raised where it is written, at import."""
+
+
 class BackendError(BtCableError):
     """A backend could not be created, set up or driven."""
 

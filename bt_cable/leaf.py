@@ -10,8 +10,9 @@ import py_trees
 
 from bt_cable.autonomy import AutonomyPolicy, Confirmation, ConfirmState
 from bt_cable.data import DataBoard, Datum, InputRecord, Output
-from bt_cable.errors import BackendError, ParameterError
-from bt_cable.params import DataRef, Param, resolve_params
+from bt_cable.errors import BackendError, BtCableError, ParameterError
+from bt_cable.params import DataRef, ParamValues
+from bt_cable.registry import DeclaredNode
 from bt_cable.robots.interface import Cell
 
 if TYPE_CHECKING:
@@ -37,17 +38,23 @@ class LeafOutcome:
     time: float = 0.0
 
 
-class Leaf(py_trees.behaviour.Behaviour):
+class Leaf(py_trees.behaviour.Behaviour, DeclaredNode):
     """A behaviour-tree leaf over the robot abstraction.
 
     Lifecycle (py_trees contract): `__init__` stores parameters only (enough to draw
     the tree offline); `setup(robot=cell)` binds the robot abstraction; `initialise`
-    starts an activation (subclasses override `start`); `update` never blocks
-    (subclasses override `step`); `terminate` stops what the leaf commanded
-    (subclasses override `halt`).
+    starts an activation (subclasses override `start`, which returns a status as
+    BehaviorTree.CPP's onStart does); `update` never blocks (subclasses override
+    `step`); `terminate` stops what the leaf commanded (subclasses override `halt`).
 
-    Subclasses set `PARAMS` and call `self.succeed(...)` / `self.fail(...)` from
-    `step` to finish with a reason and evidence.
+    Subclasses declare `PARAMS` (and `OUTPUTS`), are registered with
+    `@register_node("Name")` (bt_cable/registry.py), and finish with
+    `return self.succeed(...)` / `return self.fail(...)` (a reason and evidence) from
+    `start` or `step`.
+
+    Parameters: `params` is a ParamValues from the tree loader, taken as it is (every
+    value was parsed and checked once, with its location), or, for a leaf built by
+    hand, a mapping of YAML-like values ("5 cm") parsed here against PARAMS.
 
     Data between leaves (bt_cable/data.py): a leaf that declares `OUTPUTS` gives every
     one of them with `set_outputs(...)` before `succeed(...)`; they are written to the tree's board
@@ -57,15 +64,11 @@ class Leaf(py_trees.behaviour.Behaviour):
     before it commands anything.
     """
 
-    NODE_TYPE: ClassVar[str] = ""
-    PARAMS: ClassVar[tuple[Param, ...]] = ()
     OUTPUTS: ClassVar[tuple[Output, ...]] = ()
 
     def __init__(self, name: str, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(name=name)
-        self._base_params: dict[str, Any] = resolve_params(self.PARAMS, params or {})
-        if not self.data_refs():
-            self.check_params(self._base_params)
+        self._base_params: ParamValues = self.parse_params(params or {})
         self._overrides: dict[str, Any] = {}
         self._inputs: dict[str, InputRecord] = {}
         self.written: dict[str, Any] = {}
@@ -81,12 +84,10 @@ class Leaf(py_trees.behaviour.Behaviour):
         self._confirmation: Confirmation | None = None
 
     # -- parameters -----------------------------------------------------------------
-    @classmethod
-    def check_params(cls, params: Mapping[str, Any]) -> None:
-        """Check the parameters together, beyond each one's own range (a constraint
-        between two of them); raise ParameterError. The loader calls it on every tree
-        node, so the error is reported with its file location. Default: nothing to check.
-        """
+    @property
+    def base_params(self) -> ParamValues:
+        """The parameters the leaf was built with [SI] (a DataRef where bound to data)."""
+        return self._base_params
 
     @property
     def params(self) -> dict[str, Any]:
@@ -102,7 +103,7 @@ class Leaf(py_trees.behaviour.Behaviour):
 
     def data_refs(self) -> dict[str, DataRef]:
         """Parameters bound to another leaf's output (`{from: id.key}`), by name."""
-        return {k: v for k, v in self._base_params.items() if isinstance(v, DataRef)}
+        return self._base_params.data_refs()
 
     def set_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Replace the active overrides (already-parsed SI values); {} restores the base."""
@@ -127,7 +128,7 @@ class Leaf(py_trees.behaviour.Behaviour):
     def _take_inputs(self) -> str | None:
         """Read the data-bound parameters from the board; the reason if one cannot be."""
         self._inputs = {}
-        declared = {p.name: p for p in self.PARAMS}
+        declared = {p.name: p for p in self.PARAMS}  # a board value is parsed when read
         for name, ref in self.data_refs().items():
             if name in self._overrides:
                 continue
@@ -206,7 +207,19 @@ class Leaf(py_trees.behaviour.Behaviour):
             if self._confirmation is not None:
                 self.feedback_message = "waiting for operator confirmation"
                 return  # start() once confirmed
-        self.start()
+        self._start()
+
+    def _start(self) -> None:
+        """Call `start()` and hold it to its contract: RUNNING, or the finished status."""
+        status = self.start()
+        finished = self.outcome.status if self.outcome is not None else None
+        if status is not (Status.RUNNING if finished is None else finished):
+            what = (f"finished it with {finished.name}" if finished is not None
+                    else "did not call succeed() or fail()")
+            raise BtCableError(f"{self.type_name} '{self.name}': start() returned "
+                               f"{getattr(status, 'name', repr(status))} but {what}; it "
+                               "returns Status.RUNNING, or self.succeed(...) / "
+                               "self.fail(...)")
 
     def update(self) -> Status:
         if self.outcome is not None:
@@ -221,7 +234,7 @@ class Leaf(py_trees.behaviour.Behaviour):
                 return self.fail(confirmation.reason, waited=self.elapsed())
             self.started_at = self.now()  # the activation starts once confirmed
             self.feedback_message = ""
-            self.start()
+            self._start()
             if self.outcome is not None:
                 return self.outcome.status
         return self.step()
@@ -241,8 +254,15 @@ class Leaf(py_trees.behaviour.Behaviour):
         return self.now() - (self.started_at if self.started_at is not None else self.now())
 
     # -- for subclasses -----------------------------------------------------------------
-    def start(self) -> None:
-        """Begin an activation (send the first commands)."""
+    def start(self) -> Status:
+        """Begin an activation (send the first commands), like BehaviorTree.CPP's onStart.
+
+        Returns:
+            RUNNING to go on with `step` (called in the same tick), or the status of
+            `self.succeed(...)` / `self.fail(...)` when the activation ends at once (a
+            fault before anything was commanded, nothing to do).
+        """
+        return Status.RUNNING
 
     def step(self) -> Status:
         """One non-blocking tick; return RUNNING or finish with succeed()/fail()."""

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
-from bt_cable.errors import Location, ParameterError, quote
+from bt_cable.errors import DeclarationError, Location, ParameterError, quote
 from bt_cable.limits import MAX_INT_PARAM
 
 
@@ -155,39 +155,162 @@ class Kind(Enum):
     STRING = "string"
 
 
-@dataclass(frozen=True)
+# The dimensions under short names, for declarations: `Param("depth", unit=LENGTH, ...)`.
+LENGTH = Dimension.LENGTH
+ANGLE = Dimension.ANGLE
+FORCE = Dimension.FORCE
+TORQUE = Dimension.TORQUE
+SPEED = Dimension.SPEED
+ANGULAR_SPEED = Dimension.ANGULAR_SPEED
+TIME = Dimension.TIME
+FREQUENCY = Dimension.FREQUENCY
+FRACTION = Dimension.FRACTION
+ADMITTANCE = Dimension.ADMITTANCE
+
+
+class _Required:
+    """The `default` of a parameter that must be given."""
+
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+REQUIRED: Any = _Required()
+_NAME = re.compile(r"^[a-z_][a-z0-9_]*$")
+
+
+def _declared_kind(name: str, unit: Dimension | None, kind: Kind | None,
+                   choices: tuple[str, ...]) -> Kind:
+    """The kind a declaration means: `unit=` a quantity, `choices=` a choice, else `kind=`."""
+    if unit is not None:
+        if not isinstance(unit, Dimension):
+            raise DeclarationError(f"parameter '{name}': unit= must be a Dimension such as "
+                                   f"LENGTH, got {unit!r}")
+        if kind not in (None, Kind.QUANTITY):
+            raise DeclarationError(f"parameter '{name}': unit= is for quantities, not "
+                                   f"kind={kind}")
+        return Kind.QUANTITY
+    if choices:
+        if kind not in (None, Kind.CHOICE):
+            raise DeclarationError(f"parameter '{name}': choices= is for choices, not "
+                                   f"kind={kind}")
+        return Kind.CHOICE
+    if kind is None or kind is Kind.QUANTITY or kind is Kind.CHOICE:
+        need = {None: "unit= (a quantity), choices= or kind=",
+                Kind.QUANTITY: "unit= (its Dimension)",
+                Kind.CHOICE: "choices="}[kind]
+        raise DeclarationError(f"parameter '{name}': the declaration needs {need}")
+    if not isinstance(kind, Kind):
+        raise DeclarationError(f"parameter '{name}': kind= must be a Kind, got {kind!r}")
+    return kind
+
+
 class Param:
-    """A parameter declared by a node type.
+    """A parameter declared by a node type, every part named.
+
+    `Param("length", unit=LENGTH, default=0.04, min=0.002, max=0.2, doc="stroke length")`:
+    a quantity (values in its SI unit, here metres; YAML may write "4 cm"), optional with
+    its default, range inclusive. Omit `default` for a required parameter. The kind follows
+    from the declaration: `unit=` a quantity, `choices=` a choice, else `kind=` (INT, BOOL,
+    STRING). A declaration that is incomplete or contradicts itself (a default outside its
+    bounds, min above max) raises DeclarationError where it is written, at import.
 
     Attributes:
         name: Parameter name as written in YAML.
         doc: One-line description.
         kind: Value type.
-        dimension: Physical dimension (QUANTITY only).
-        default: Default value in SI (None means required).
-        minimum: Inclusive lower bound in SI, if any.
-        maximum: Inclusive upper bound in SI, if any.
+        dimension: Physical dimension (QUANTITY only): the `unit=` of the declaration.
+        default: Default value in SI (REQUIRED: none, the parameter must be given).
+        minimum: Inclusive lower bound in SI, if any (`min=`).
+        maximum: Inclusive upper bound in SI, if any (`max=`).
         choices: Allowed values (CHOICE only).
     """
 
+    __slots__ = ("choices", "default", "dimension", "doc", "kind", "maximum", "minimum",
+                 "name")
+
     name: str
     doc: str
-    kind: Kind = Kind.QUANTITY
-    dimension: Dimension | None = None
-    default: Any = None
-    minimum: float | None = None
-    maximum: float | None = None
-    choices: tuple[str, ...] = field(default_factory=tuple)
+    kind: Kind
+    dimension: Dimension | None
+    default: Any
+    minimum: float | None
+    maximum: float | None
+    choices: tuple[str, ...]
 
-    def __post_init__(self) -> None:
-        if self.kind is Kind.QUANTITY and self.dimension is None:
-            raise ValueError(f"parameter '{self.name}': a quantity needs a dimension")
-        if self.kind is Kind.CHOICE and not self.choices:
-            raise ValueError(f"parameter '{self.name}': a choice needs choices")
+    def __init__(
+        self,
+        name: str,
+        *,
+        doc: str,
+        unit: Dimension | None = None,
+        kind: Kind | None = None,
+        default: Any = REQUIRED,
+        min: float | None = None,
+        max: float | None = None,
+        choices: tuple[str, ...] = (),
+    ) -> None:
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise DeclarationError(f"parameter name {name!r} must be a lower-case identifier")
+        if not isinstance(doc, str) or not doc.strip():
+            raise DeclarationError(f"parameter '{name}': doc= must be a one-line description")
+        choices = tuple(choices)
+        resolved = _declared_kind(name, unit, kind, choices)
+        for word, bound in (("min", min), ("max", max)):
+            if bound is None:
+                continue
+            if resolved not in (Kind.QUANTITY, Kind.INT):
+                raise DeclarationError(f"parameter '{name}': {word}= is for quantities and "
+                                       f"integers, not a {resolved.value}")
+            if isinstance(bound, bool) or not isinstance(bound, int | float) or (
+                    not math.isfinite(bound)):
+                raise DeclarationError(f"parameter '{name}': {word}= must be a finite "
+                                       f"number, got {bound!r}")
+        if min is not None and max is not None and min > max:
+            raise DeclarationError(f"parameter '{name}': min={min!r} is above max={max!r}")
+        for attribute, value in (("name", name), ("doc", doc), ("kind", resolved),
+                                 ("dimension", unit), ("default", default),
+                                 ("minimum", min), ("maximum", max), ("choices", choices)):
+            object.__setattr__(self, attribute, value)
+        if default is not REQUIRED:
+            try:
+                parsed = self.parse(default)
+            except ParameterError as error:
+                raise DeclarationError(f"parameter '{name}': default={default!r} does not fit "
+                                       f"its own declaration: {error}") from None
+            if parsed != default:
+                raise DeclarationError(f"parameter '{name}': default={default!r} must be the "
+                                       f"value in SI ({parsed!r})")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Param is read-only (setting {name!r})")
+
+    def _fields(self) -> tuple[Any, ...]:
+        return tuple(getattr(self, attribute) for attribute in self.__slots__)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Param) and self._fields() == other._fields()
+
+    def __hash__(self) -> int:
+        return hash(self._fields())
+
+    def __repr__(self) -> str:
+        parts = [repr(self.name)]
+        if self.dimension is not None:
+            parts.append(f"unit={self.dimension.name}")
+        elif self.choices:
+            parts.append(f"choices={self.choices!r}")
+        else:
+            parts.append(f"kind={self.kind.name}")
+        if not self.required:
+            parts.append(f"default={self.default!r}")
+        parts += [f"{word}={bound!r}" for word, bound in
+                  (("min", self.minimum), ("max", self.maximum)) if bound is not None]
+        return f"Param({', '.join(parts)}, doc={self.doc!r})"
 
     @property
     def required(self) -> bool:
-        return self.default is None
+        return self.default is REQUIRED
 
     @property
     def unit(self) -> str:
@@ -236,28 +359,39 @@ def _fmt(value: float, param: Param) -> str:
     return f"{value:g}{unit}"
 
 
-def resolve_params(
-    declared: Sequence[Param], given: Mapping[str, Any]
-) -> dict[str, Any]:
-    """Parse `given` against `declared` with defaults; ParameterError on the first problem.
+class ParamValues(Mapping[str, Any]):
+    """A node's parameters, parsed against its declaration: typed values [SI], read-only.
 
-    The tree loader validates with locations first; this is the programmatic path. A
-    DataRef value (`{from: id.key}`) is kept as it is: the leaf reads and parses it when
-    it starts (bt_cable/data.py).
+    What the loader hands a node (and what `parse_params` returns): every declared
+    parameter has its value (given, else the default); a `{from: id.key}` value stays a
+    DataRef, parsed when the leaf starts (bt_cable/data.py). A node given a ParamValues
+    parsed against its own declaration takes it as it is: each value is parsed once.
+
+    Attributes:
+        declared: The declaration the values were parsed against.
     """
-    table = {p.name: p for p in declared}
-    unknown = sorted(set(given) - set(table))
-    if unknown:
-        raise ParameterError(
-            f"unknown parameter(s) {', '.join(unknown)}; expected {', '.join(table) or 'none'}"
-        )
-    result: dict[str, Any] = {}
-    for param in declared:
-        if param.name in given:
-            value = given[param.name]
-            result[param.name] = value if isinstance(value, DataRef) else param.parse(value)
-        elif param.required:
-            raise ParameterError(f"missing required parameter '{param.name}'")
-        else:
-            result[param.name] = param.default
-    return result
+
+    __slots__ = ("_values", "declared")
+
+    def __init__(self, declared: tuple[Param, ...], values: Mapping[str, Any]) -> None:
+        names = [p.name for p in declared]
+        if sorted(values) != sorted(names):
+            raise ValueError(f"values for {sorted(values)}, declared {sorted(names)}")
+        self.declared = declared
+        self._values = {name: values[name] for name in names}
+
+    def __getitem__(self, name: str) -> Any:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __repr__(self) -> str:
+        return f"ParamValues({self._values!r})"
+
+    def data_refs(self) -> dict[str, DataRef]:
+        """The values bound to another leaf's output, by parameter name."""
+        return {k: v for k, v in self._values.items() if isinstance(v, DataRef)}

@@ -9,11 +9,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.exchange.export_xml import leaf_model_tag
 from bt_cable.language.describe_params import details, kind_text
 from bt_cable.nodes import default_registry
-from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.registry import Category, NodeType, Registry, SlotKind
 
 _SECTIONS = (
     (Category.COMPOSITE, "Composites", "Tick several children; written in lowercase."),
@@ -46,16 +45,15 @@ def nodes_markdown(registry: Registry) -> str:
 
 def _node(node_type: NodeType) -> list[str]:
     lines = [f"### {node_type.name}", "", _escape(node_type.doc)]
-    if isinstance(node_type, ControlNodeType) and node_type.alias_of:
+    if node_type.alias_of:
         lines[-1] += f" Same as [`{node_type.alias_of}`](#{node_type.alias_of.lower()})."
     if node_type.category is Category.LEAF:
         lines[-1] += f" (BT.CPP model: {leaf_model_tag(node_type)}.)"
     lines.append("")
     rows = []
-    if isinstance(node_type, ControlNodeType):
-        for slot in node_type.slots:
-            rows.append((f"`{slot.name}`", _SLOT_KIND[slot.kind],
-                         "required" if slot.required else "optional", slot.doc))
+    for slot in node_type.slots:
+        rows.append((f"`{slot.name}`", _SLOT_KIND[slot.kind],
+                     "required" if slot.required else "optional", slot.doc))
     for param in node_type.params:
         rows.append((f"`{param.name}`", kind_text(param), "; ".join(details(param)), param.doc))
     if rows:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any
 
 import py_trees
 
@@ -12,7 +11,7 @@ from bt_cable.errors import RegistryError
 from bt_cable.language.spec import NodeSpec, TreeSpec
 from bt_cable.leaf import Leaf
 from bt_cable.node_meta import NodeMeta
-from bt_cable.registry import Category, Registry
+from bt_cable.registry import Registry
 
 Behaviour = py_trees.behaviour.Behaviour
 
@@ -20,9 +19,10 @@ Behaviour = py_trees.behaviour.Behaviour
 def build_tree(spec: TreeSpec, registry: Registry | None = None) -> Behaviour:
     """Build fresh py_trees behaviours for a loaded tree.
 
-    Leaves are built as `LeafClass(name=display_name, params=<SI dict>)`, composites and
-    decorators through their registered factories. Every behaviour gets `bt_meta`, and
-    every leaf the tree's own DataBoard (the outputs one leaf writes for another).
+    Every node is built by its class's `build(name, params, children)` (bt_cable/registry.py)
+    from the parameters the loader parsed, handed over as they are (a leaf: its
+    ParamValues). Every behaviour gets `bt_meta`, and every leaf the tree's own DataBoard
+    (the outputs one leaf writes for another).
 
     Args:
         spec: A tree from `load_tree`.
@@ -48,21 +48,17 @@ def build_node(node: NodeSpec, registry: Registry, path: str = "") -> Behaviour:
             f"node type '{node.node_type}' is a {node_type.category.value} in this registry, "
             f"but the tree was loaded with it as a {node.category.value}"
         )
-    params: dict[str, Any] = dict(node.params)
-    if node.category is Category.LEAF:
-        behaviour = node_type.factory(name=node.name, params=params)
-    else:
-        segments = child_segments(node.children)
-        children = [
-            build_node(child, registry, f"{path}/{segment}")
-            for child, segment in zip(node.children, segments, strict=True)
-        ]
-        behaviour = node_type.factory(name=node.name, params=params, children=children)
+    segments = child_segments(node.children)
+    children = [
+        build_node(child, registry, f"{path}/{segment}")
+        for child, segment in zip(node.children, segments, strict=True)
+    ]
+    behaviour = node_type.build(node.name, node.params, children)
     behaviour.bt_meta = NodeMeta(
         node_type=node.node_type,
         category=node.category,
         node_id=node.node_id,
-        params=params,
+        params=dict(node.params),
         location=node.location,
         path=path,
     )

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.language.describe_params import details, kind_text
-from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.registry import Category, NodeType, Registry, SlotKind
 
 _SLOT_KIND = {
     SlotKind.NODE: "node",
@@ -43,12 +42,11 @@ def format_catalogue(registry: Registry) -> str:
 def _node_lines(node_type: NodeType) -> list[str]:
     lines = [f"  {node_type.name} ({node_type.category.value}): {node_type.doc}"]
     rows: list[tuple[str, str, str, str]] = []
-    if isinstance(node_type, ControlNodeType):
-        if node_type.alias_of:
-            lines[0] += f" [same as {node_type.alias_of}]"
-        for slot in node_type.slots:
-            rows.append((slot.name, _SLOT_KIND[slot.kind],
-                         "required" if slot.required else "optional", slot.doc))
+    if node_type.alias_of:
+        lines[0] += f" [same as {node_type.alias_of}]"
+    for slot in node_type.slots:
+        rows.append((slot.name, _SLOT_KIND[slot.kind],
+                     "required" if slot.required else "optional", slot.doc))
     for param in node_type.params:
         rows.append((param.name, kind_text(param), ", ".join(details(param)), param.doc))
     for output in node_type.outputs:

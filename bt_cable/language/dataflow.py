@@ -18,7 +18,6 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from bt_cable.control_types import ControlNodeType
 from bt_cable.data import Output, fit_problem
 from bt_cable.errors import Diagnostic, Location
 from bt_cable.language.references import closest, did_you_mean
@@ -145,7 +144,7 @@ class _Flow:
         if node.category is Category.LEAF:
             return self._leaf(node, start)
         node_type = self.registry.get(node.node_type)
-        kind = node_type.canonical if isinstance(node_type, ControlNodeType) else node.node_type
+        kind = node_type.canonical
         children = node.children
         if kind == "sequence":
             current, failures = start, []

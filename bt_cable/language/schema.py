@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.language.describe_params import details, kind_text
 from bt_cable.language.header import AUTONOMY_LEVELS, FORMAT_VERSION
 from bt_cable.params import Kind, Param
-from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.registry import Category, NodeType, Registry, SlotKind
 
 NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 REFERENCE: dict[str, Any] = {
@@ -85,25 +84,24 @@ def _body_schema(node_type: NodeType) -> dict[str, Any]:
     required = [p.name for p in node_type.params if p.required]
     for param in node_type.params:
         properties[param.name] = param_schema(param)
-    if isinstance(node_type, ControlNodeType):
-        for slot in node_type.slots:
-            if slot.kind is SlotKind.NODES:
-                properties[slot.name] = {"type": "array", "items": NODE_REF, "minItems": 1,
-                                         "description": slot.doc}
-            elif slot.kind is SlotKind.NODE:
-                properties[slot.name] = {**NODE_REF, "description": slot.doc}
-            else:
-                properties[slot.name] = {
-                    "type": "array",
-                    "description": slot.doc,
-                    "items": {
-                        "type": "object",
-                        "propertyNames": {"pattern": r"^[A-Za-z_][A-Za-z0-9_\-]*\.[^.]+$"},
-                        "additionalProperties": _SCALAR,
-                    },
-                }
-            if slot.required:
-                required.append(slot.name)
+    for slot in node_type.slots:
+        if slot.kind is SlotKind.NODES:
+            properties[slot.name] = {"type": "array", "items": NODE_REF, "minItems": 1,
+                                     "description": slot.doc}
+        elif slot.kind is SlotKind.NODE:
+            properties[slot.name] = {**NODE_REF, "description": slot.doc}
+        else:
+            properties[slot.name] = {
+                "type": "array",
+                "description": slot.doc,
+                "items": {
+                    "type": "object",
+                    "propertyNames": {"pattern": r"^[A-Za-z_][A-Za-z0-9_\-]*\.[^.]+$"},
+                    "additionalProperties": _SCALAR,
+                },
+            }
+        if slot.required:
+            required.append(slot.name)
     body: dict[str, Any] = {
         "type": "object" if required else ["object", "null"],
         "additionalProperties": False,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,8 +19,9 @@ class NodeSpec:
         category: Leaf, composite or decorator.
         name: Display name (the behaviour's name).
         node_id: The `id` given in YAML, or None.
-        params: Declared parameters after references and defaults [SI]; for `retry`
-            also `vary` (a list of {"<id>.<param>": SI value}).
+        params: Declared parameters after references and defaults [SI], parsed once:
+            the ParamValues the node is built with; for `retry` also `vary` (a list of
+            {"<id>.<param>": SI value}).
         location: Where the node's type key is written.
         children: Child nodes in slot order (guard: condition, then child).
     """
@@ -29,7 +30,7 @@ class NodeSpec:
     category: Category
     name: str
     node_id: str | None
-    params: dict[str, Any]
+    params: Mapping[str, Any]
     location: Location
     children: tuple[NodeSpec, ...] = ()
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from bt_cable.control_types import ControlNodeType, SlotKind
 from bt_cable.errors import Diagnostic, Location, ParameterError
 from bt_cable.language.context import FileContext, Resolved
 from bt_cable.language.dataflow import read_data_ref
@@ -20,8 +19,8 @@ from bt_cable.language.references import (
 )
 from bt_cable.language.spec import NodeSpec
 from bt_cable.limits import MAX_TREE_DEPTH, MAX_TREE_NODES
-from bt_cable.params import DataRef, Param
-from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.params import DataRef, Param, ParamValues
+from bt_cable.registry import Category, NodeType, Registry, SlotKind
 from bt_cable.yaml_source import YMapping, YNode, YScalar, YSequence, describe, plain
 
 RESERVED = ("name", "id")
@@ -208,8 +207,7 @@ class TreeChecker:
     ) -> NodeSpec | None:
         type_name = node_type.name
         declared = {p.name: p for p in node_type.params}
-        slots = {s.name: s for s in node_type.slots} if isinstance(
-            node_type, ControlNodeType) else {}
+        slots = {s.name: s for s in node_type.slots}
         ok = True
         for key_name, (key, _) in body.items():
             if key_name in RESERVED or key_name in declared or key_name in slots:
@@ -250,14 +248,15 @@ class TreeChecker:
                            f"{type_name}")
             else:
                 params[param.name] = param.default
-        if ok and node_type.check is not None and not any(
-                isinstance(v, DataRef) for v in params.values()):  # data: checked at start
+        values = ParamValues(node_type.params, params) if ok else None
+        if values is not None and not values.data_refs():  # with data: checked at start
             try:
-                node_type.check(params)
+                node_type.check(values)
             except ParameterError as error:
                 ok = False
                 self.error(type_key.loc, f"parameters of {type_name}: {error}")
         children: list[NodeSpec | None] = []
+        vary: list[dict[str, Any]] | None = None
         if node_type.category is Category.LEAF:
             for key_name in ("children", "child"):
                 if key_name in body:
@@ -286,17 +285,17 @@ class TreeChecker:
                                         params, ctx)
                 if vary_value is None:
                     ok = False
-                params["vary"] = vary_value or []
-        if not ok or any(child is None for child in children) or (
+                vary = vary_value or []
+        if values is None or not ok or any(child is None for child in children) or (
                 node_type.category is not Category.LEAF and not children):
             return None
-        canonical = node_type.canonical if isinstance(node_type, ControlNodeType) else type_name
+        canonical = node_type.canonical
         return NodeSpec(
             node_type=canonical,
             category=node_type.category,
             name=name,
             node_id=node_id,
-            params=params,
+            params=values if vary is None else {**values, "vary": vary},
             location=type_key.loc,
             children=tuple(child for child in children if child is not None),
         )
@@ -440,7 +439,7 @@ class TreeChecker:
         if node_id not in leaves:
             if node_id in others:
                 other = others[node_id]
-                kind = other.canonical if isinstance(other, ControlNodeType) else other.name
+                kind = other.canonical
                 self.error(key.loc, f"vary key '{text}': '{node_id}' is a {kind}, not a leaf")
                 return None
             hint = did_you_mean(node_id, leaves)

@@ -47,7 +47,7 @@ from bt_cable.data import Output
 from bt_cable.errors import BtCableError
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.prongs import MAX_OPENING
-from bt_cable.params import Dimension, Kind, Param
+from bt_cable.params import ANGLE, FRACTION, LENGTH, Param
 from bt_cable.perception.clearance import DEFAULT_REGION_HEIGHT, DEFAULT_REGION_WIDTH
 from bt_cable.perception.clutter import (
     OPPOSITE,
@@ -57,7 +57,7 @@ from bt_cable.perception.clutter import (
     assess_clutter,
     wrap_half_turn,
 )
-from bt_cable.registry import register_leaf
+from bt_cable.registry import register_node
 from bt_cable.robots.interface import CameraFrame
 
 DIRECTIONS = ("left", "right", "up", "down")
@@ -65,14 +65,6 @@ DIRECTIONS = ("left", "right", "up", "down")
 MIN_COMB = 0.002
 #: Smallest Open the Open leaf takes [rad].
 MIN_OPEN = math.radians(2.0)
-
-
-def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
-    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
-
-
-def _out_length(name: str, doc: str) -> Output:
-    return Output(name, doc, Kind.QUANTITY, Dimension.LENGTH)
 
 
 def choose_direction(a: ClutterAssessment, free_margin: float) -> str:
@@ -88,7 +80,7 @@ def choose_direction(a: ClutterAssessment, free_margin: float) -> str:
     return "down" if vertical else (second if difference >= 0 else first)
 
 
-@register_leaf("AssessClutter")
+@register_node("AssessClutter")
 class AssessClutter(Leaf):
     """Measure the clutter around the port in one frame and choose the next comb and open.
 
@@ -103,67 +95,74 @@ class AssessClutter(Leaf):
     """
 
     PARAMS = (
-        _length("region_width", "clearance region along port x [m]",
-                DEFAULT_REGION_WIDTH, 1e-3, 0.2),
-        _length("region_height", "clearance region along port y [m]",
-                DEFAULT_REGION_HEIGHT, 1e-3, 0.2),
-        _length("surround", "margin around the region in which the cables' direction is "
-                "taken [m]", 0.015, 0.0, 0.1),
-        _length("band", "width of the band beyond each region edge whose free space is "
-                "measured [m]", 0.010, 1e-3, 0.05),
-        _length("layer", "distance before the face where pixels without depth are placed "
-                "(the cable layer) [m]", 0.075, 0.0, 0.3),
-        _length("start_margin", "the comb starts this far beyond the farthest region cable "
-                "(a cable radius plus a prong-tip radius) [m]", 0.003, 0.0, 0.02),
-        _length("max_start", "farthest start above or below the port axis (below the row "
-                "above's boots) [m]", 0.008, MIN_COMB, 0.05),
-        _length("max_start_lateral", "farthest start left or right of the port axis [m]",
-                0.025, MIN_COMB, 0.1),
-        _length("cable_diameter", "the cables' diameter [m]", 0.003, 0.0, 0.02),
-        _length("crank", "chopstick crank: each prong moves crank x sin(angle) sideways [m]",
-                0.025, 1e-3, 0.1),
-        Param("free_margin", "free-space difference below which the sides count as equal",
-              Kind.QUANTITY, Dimension.FRACTION, 0.10, 0.0, 1.0),
-        Param("tilt", "the tool's tilt about port y, as MoveToPort's `tilt` [rad]",
-              Kind.QUANTITY, Dimension.ANGLE, math.radians(25.0), math.radians(-60.0),
-              math.radians(60.0)),
-        _length("standoff", "MoveToPort's standoff: tips before the aim point [m]", 0.07,
-                0.0, 0.5),
-        _length("tip_past_aim", "how far the tips go past the aim point along the tool "
-                "axis [m]", 0.025, 0.0, 0.1),
-        _length("tip_min_distance", "nearest the tips come to the face [m] (Insert's "
-                "face_clearance and a margin)", 0.068, 0.0, 0.3),
-        _length("default_aim", "aim point before the face when the frame has no depth "
-                "[m]", 0.09, 0.0, 0.3),
+        Param("region_width", unit=LENGTH, default=DEFAULT_REGION_WIDTH, min=1e-3, max=0.2,
+              doc="clearance region along port x [m]"),
+        Param("region_height", unit=LENGTH, default=DEFAULT_REGION_HEIGHT, min=1e-3, max=0.2,
+              doc="clearance region along port y [m]"),
+        Param("surround", unit=LENGTH, default=0.015, min=0.0, max=0.1,
+              doc="margin around the region in which the cables' direction is taken [m]"),
+        Param("band", unit=LENGTH, default=0.010, min=1e-3, max=0.05,
+              doc="width of the band beyond each region edge whose free space is measured [m]"),
+        Param("layer", unit=LENGTH, default=0.075, min=0.0, max=0.3,
+              doc="distance before the face where pixels without depth are placed (the cable "
+                  "layer) [m]"),
+        Param("start_margin", unit=LENGTH, default=0.003, min=0.0, max=0.02,
+              doc="the comb starts this far beyond the farthest region cable (a cable radius "
+                  "plus a prong-tip radius) [m]"),
+        Param("max_start", unit=LENGTH, default=0.008, min=MIN_COMB, max=0.05,
+              doc="farthest start above or below the port axis (below the row above's boots) [m]"),
+        Param("max_start_lateral", unit=LENGTH, default=0.025, min=MIN_COMB, max=0.1,
+              doc="farthest start left or right of the port axis [m]"),
+        Param("cable_diameter", unit=LENGTH, default=0.003, min=0.0, max=0.02,
+              doc="the cables' diameter [m]"),
+        Param("crank", unit=LENGTH, default=0.025, min=1e-3, max=0.1,
+              doc="chopstick crank: each prong moves crank x sin(angle) sideways [m]"),
+        Param("free_margin", unit=FRACTION, default=0.10, min=0.0, max=1.0,
+              doc="free-space difference below which the sides count as equal"),
+        Param("tilt", unit=ANGLE, default=math.radians(25.0), min=math.radians(-60.0),
+              max=math.radians(60.0),
+              doc="the tool's tilt about port y, as MoveToPort's `tilt` [rad]"),
+        Param("standoff", unit=LENGTH, default=0.07, min=0.0, max=0.5,
+              doc="MoveToPort's standoff: tips before the aim point [m]"),
+        Param("tip_past_aim", unit=LENGTH, default=0.025, min=0.0, max=0.1,
+              doc="how far the tips go past the aim point along the tool axis [m]"),
+        Param("tip_min_distance", unit=LENGTH, default=0.068, min=0.0, max=0.3,
+              doc="nearest the tips come to the face [m] (Insert's face_clearance and a margin)"),
+        Param("default_aim", unit=LENGTH, default=0.09, min=0.0, max=0.3,
+              doc="aim point before the face when the frame has no depth [m]"),
     )
     OUTPUTS = (
-        Output("occlusion", "cable fraction of the clearance region [1]", Kind.QUANTITY,
-               Dimension.FRACTION),
-        Output("cable_angle", "dominant cable direction in the port plane from port x "
-               "towards y, in (-90, 90] deg [rad]", Kind.QUANTITY, Dimension.ANGLE),
-        Output("coherence", "how dominant that direction is (0 none, 1 all parallel) [1]",
-               Kind.QUANTITY, Dimension.FRACTION),
-        _out_length("centroid_x", "mean port x of the region's cable points [m]"),
-        _out_length("centroid_y", "mean port y (down) of the region's cable points [m]"),
-        Output("free_side", "the freer side of the region along the comb axis",
-               Kind.CHOICE, choices=DIRECTIONS),
-        _out_length("cable_distance", "median distance of the region's cables before the "
-                    "face [m] (NaN without depth)"),
-        Output("across", "comb direction: across the cables, through the region",
-               Kind.CHOICE, choices=DIRECTIONS),
-        _out_length("aim_distance", "MoveToPort aim point: the cables' depth before the "
-                    "face [m]"),
-        _out_length("insert_depth", "Insert depth that takes the tips past the aim point "
-                    "[m]"),
-        _out_length("start_lateral", "MoveToPort lateral offset where the comb starts [m]"),
-        _out_length("start_vertical", "MoveToPort vertical offset where the comb starts [m]"),
-        _out_length("comb_length", "comb travel from the start onto the port axis [m]"),
-        _out_length("comb_min_travel", "travel after which a held-back comb still "
-                    "succeeds [m]"),
-        Output("open_roll", "Rotate angle that turns the opening across the cables [rad]",
-               Kind.QUANTITY, Dimension.ANGLE),
-        Output("open_angle", "Open angle that puts each prong beyond the region [rad]",
-               Kind.QUANTITY, Dimension.ANGLE),
+        Output("occlusion", unit=FRACTION, doc="cable fraction of the clearance region [1]"),
+        Output("cable_angle", unit=ANGLE,
+               doc="dominant cable direction in the port plane from port x towards y, in (-90, "
+                   "90] deg [rad]"),
+        Output("coherence", unit=FRACTION,
+               doc="how dominant that direction is (0 none, 1 all parallel) [1]"),
+        Output("centroid_x", unit=LENGTH, doc="mean port x of the region's cable points [m]"),
+        Output("centroid_y", unit=LENGTH,
+               doc="mean port y (down) of the region's cable points [m]"),
+        Output("free_side", choices=DIRECTIONS,
+               doc="the freer side of the region along the comb axis"),
+        Output("cable_distance", unit=LENGTH,
+               doc="median distance of the region's cables before the face [m] (NaN without "
+                   "depth)"),
+        Output("across", choices=DIRECTIONS,
+               doc="comb direction: across the cables, through the region"),
+        Output("aim_distance", unit=LENGTH,
+               doc="MoveToPort aim point: the cables' depth before the face [m]"),
+        Output("insert_depth", unit=LENGTH,
+               doc="Insert depth that takes the tips past the aim point [m]"),
+        Output("start_lateral", unit=LENGTH,
+               doc="MoveToPort lateral offset where the comb starts [m]"),
+        Output("start_vertical", unit=LENGTH,
+               doc="MoveToPort vertical offset where the comb starts [m]"),
+        Output("comb_length", unit=LENGTH, doc="comb travel from the start onto the port axis [m]"),
+        Output("comb_min_travel", unit=LENGTH,
+               doc="travel after which a held-back comb still succeeds [m]"),
+        Output("open_roll", unit=ANGLE,
+               doc="Rotate angle that turns the opening across the cables [rad]"),
+        Output("open_angle", unit=ANGLE,
+               doc="Open angle that puts each prong beyond the region [rad]"),
     )
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from bt_cable.errors import BtCableError
 from bt_cable.leaf import Leaf, Status
-from bt_cable.params import Dimension, Kind, Param
+from bt_cable.params import FRACTION, LENGTH, Param
 from bt_cable.perception.clearance import (
     DEFAULT_REGION_HEIGHT,
     DEFAULT_REGION_WIDTH,
@@ -14,11 +14,11 @@ from bt_cable.perception.clearance import (
     clearance_region_mask,
     occlusion_fraction,
 )
-from bt_cable.registry import register_leaf
+from bt_cable.registry import register_node
 from bt_cable.robots.interface import CameraFrame
 
 
-@register_leaf("IsPortClear")
+@register_node("IsPortClear")
 class IsPortClear(Leaf):
     """Is the clearance region around the port free of cables (occlusion below threshold)?
 
@@ -30,12 +30,12 @@ class IsPortClear(Leaf):
     """
 
     PARAMS = (
-        Param("threshold", "occlusion threshold o_th: clear below this fraction",
-              Kind.QUANTITY, Dimension.FRACTION, DEFAULT_THRESHOLD, 0.0, 1.0),
-        Param("region_width", "clearance region width along port x [m]", Kind.QUANTITY,
-              Dimension.LENGTH, DEFAULT_REGION_WIDTH, 1e-3, 0.2),
-        Param("region_height", "clearance region height along port y [m]", Kind.QUANTITY,
-              Dimension.LENGTH, DEFAULT_REGION_HEIGHT, 1e-3, 0.2),
+        Param("threshold", unit=FRACTION, default=DEFAULT_THRESHOLD, min=0.0, max=1.0,
+              doc="occlusion threshold o_th: clear below this fraction"),
+        Param("region_width", unit=LENGTH, default=DEFAULT_REGION_WIDTH, min=1e-3, max=0.2,
+              doc="clearance region width along port x [m]"),
+        Param("region_height", unit=LENGTH, default=DEFAULT_REGION_HEIGHT, min=1e-3, max=0.2,
+              doc="clearance region height along port y [m]"),
     )
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:

@@ -19,8 +19,8 @@ from bt_cable.leaves.motion import (
     axial_travel,
     off_axis,
 )
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import ANGLE, ANGULAR_SPEED, LENGTH, SPEED, Param
+from bt_cable.registry import register_node
 from bt_cable.robots.pose import Pose, rotation_log
 
 #: The prongs count as closed below this opening [rad].
@@ -39,15 +39,6 @@ PORT_DIRECTIONS: dict[str, tuple[float, float]] = {
     "up": (0.0, -1.0),
     "down": (0.0, 1.0),
 }
-
-
-def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
-    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
-
-
-def _speed(default: float, lo: float = 1e-3, hi: float = 0.1,
-           doc: str = "TCP speed [m/s]") -> Param:
-    return Param("speed", doc, Kind.QUANTITY, Dimension.SPEED, default, lo, hi)
 
 
 def _min_linear_progress(speed: float) -> float:
@@ -88,7 +79,7 @@ def _signed_roll(start: Pose, current: Pose) -> float:
     return float(rotation_log(start.rotation.T @ current.rotation)[2])
 
 
-@register_leaf("MoveToPort")
+@register_node("MoveToPort")
 class MoveToPort(PoseTargetLeaf):
     """Move the chopstick to the pre-insert pose in front of the target port.
 
@@ -103,23 +94,26 @@ class MoveToPort(PoseTargetLeaf):
 
     ARM = "chopstick_arm"
     PARAMS = (
-        _length("standoff", "tool tip distance from the aim point along the tool axis [m]",
-                0.06, 0.0, 0.5),
+        Param("standoff", unit=LENGTH, default=0.06, min=0.0, max=0.5,
+              doc="tool tip distance from the aim point along the tool axis [m]"),
         # The cables cross in front of the port beyond the neighbours' connectors, which
         # stand about 6 cm out of the face: aim there.
-        _length("aim_distance", "aim point on the port axis, before the port plane [m]",
-                0.075, 0.0, 0.3),
-        _length("lateral", "offset along port x (right) [m]", 0.0, -0.1, 0.1),
-        _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
-        Param("roll", "tool rotation about its axis from the port frame [rad]",
-              Kind.QUANTITY, Dimension.ANGLE, 0.0, -math.pi, math.pi),
-        Param("tilt", "tool axis turned about port y, coming in from the port -x side "
-              "(keeps the port axis free for the camera) [rad]",
-              Kind.QUANTITY, Dimension.ANGLE, math.radians(25.0), math.radians(-60.0),
-              math.radians(60.0)),
-        _speed(0.20, hi=0.5),
-        Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
-              Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0), math.radians(90.0)),
+        Param("aim_distance", unit=LENGTH, default=0.075, min=0.0, max=0.3,
+              doc="aim point on the port axis, before the port plane [m]"),
+        Param("lateral", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="offset along port x (right) [m]"),
+        Param("vertical", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="offset along port y (down) [m]"),
+        Param("roll", unit=ANGLE, default=0.0, min=-math.pi, max=math.pi,
+              doc="tool rotation about its axis from the port frame [rad]"),
+        Param("tilt", unit=ANGLE, default=math.radians(25.0), min=math.radians(-60.0),
+              max=math.radians(60.0),
+              doc="tool axis turned about port y, coming in from the port -x side (keeps the "
+                  "port axis free for the camera) [rad]"),
+        Param("speed", unit=SPEED, default=0.20, min=1e-3, max=0.5, doc="TCP speed [m/s]"),
+        Param("angular_speed", unit=ANGULAR_SPEED, default=math.radians(30.0),
+              min=math.radians(1.0), max=math.radians(90.0),
+              doc="tool rotation speed [rad/s]"),
     )
 
     JOINT_SPACE = True
@@ -134,7 +128,7 @@ class MoveToPort(PoseTargetLeaf):
         return f"at the pre-insert pose {cm(self.params['standoff'])} before the aim point"
 
 
-@register_leaf("Insert")
+@register_node("Insert")
 class Insert(ToolMotionLeaf):
     """Insert the closed chopsticks along the tool axis by `depth`, sliding between cables.
 
@@ -144,11 +138,12 @@ class Insert(ToolMotionLeaf):
 
     ARM = "chopstick_arm"
     PARAMS = (
-        _length("depth", "insertion distance along the tool axis [m]", 0.06, 0.005, 0.25),
-        _speed(0.02),
+        Param("depth", unit=LENGTH, default=0.06, min=0.005, max=0.25,
+              doc="insertion distance along the tool axis [m]"),
+        Param("speed", unit=SPEED, default=0.02, min=1e-3, max=0.1, doc="TCP speed [m/s]"),
         # Neighbouring modules, connectors and boots stand about 6 cm out of the face.
-        _length("face_clearance", "least distance kept from the port plane [m]",
-                0.065, 0.0, 0.15),
+        Param("face_clearance", unit=LENGTH, default=0.065, min=0.0, max=0.15,
+              doc="least distance kept from the port plane [m]"),
     )
 
     def plan(self, start: Pose) -> MotionPlan | None:
@@ -180,17 +175,18 @@ class Insert(ToolMotionLeaf):
         return f"inserted {cm(progress)}"
 
 
-@register_leaf("Rotate")
+@register_node("Rotate")
 class Rotate(ToolMotionLeaf):
     """Rotate the inserted tool by `angle` about its axis, orienting the next Open."""
 
     ARM = "chopstick_arm"
     ANGULAR = True
     PARAMS = (
-        Param("angle", "rotation about the tool +z, counter-clockwise positive [rad]",
-              Kind.QUANTITY, Dimension.ANGLE, math.radians(90.0), -math.pi, math.pi),
-        Param("speed", "rotation speed [rad/s]", Kind.QUANTITY, Dimension.ANGULAR_SPEED,
-              math.radians(30.0), math.radians(1.0), math.radians(180.0)),
+        Param("angle", unit=ANGLE, default=math.radians(90.0), min=-math.pi, max=math.pi,
+              doc="rotation about the tool +z, counter-clockwise positive [rad]"),
+        Param("speed", unit=ANGULAR_SPEED, default=math.radians(30.0), min=math.radians(1.0),
+              max=math.radians(180.0),
+              doc="rotation speed [rad/s]"),
     )
 
     def plan(self, start: Pose) -> MotionPlan:
@@ -211,7 +207,7 @@ class Rotate(ToolMotionLeaf):
         return f"rotated {deg(self._sign * progress)}"
 
 
-@register_leaf("Comb")
+@register_node("Comb")
 class Comb(ToolMotionLeaf):
     """Translate the inserted tool laterally by `length` in the port plane, separating cables.
 
@@ -228,12 +224,13 @@ class Comb(ToolMotionLeaf):
 
     ARM = "chopstick_arm"
     PARAMS = (
-        _length("length", "lateral travel [m]", 0.04, 0.002, 0.2),
-        Param("direction", "travel direction in the port plane", Kind.CHOICE,
-              default="left", choices=tuple(PORT_DIRECTIONS)),
-        _speed(0.02),
-        _length("min_travel", "travel after which a Comb held back by cables still "
-                "succeeds [m] (at or above `length`: the whole length)", 0.2, 0.0, 0.2),
+        Param("length", unit=LENGTH, default=0.04, min=0.002, max=0.2, doc="lateral travel [m]"),
+        Param("direction", choices=tuple(PORT_DIRECTIONS), default="left",
+              doc="travel direction in the port plane"),
+        Param("speed", unit=SPEED, default=0.02, min=1e-3, max=0.1, doc="TCP speed [m/s]"),
+        Param("min_travel", unit=LENGTH, default=0.2, min=0.0, max=0.2,
+              doc="travel after which a Comb held back by cables still succeeds [m] (at or above "
+                  "`length`: the whole length)"),
     )
 
     def goal_tolerance(self) -> float:
@@ -262,15 +259,16 @@ class Comb(ToolMotionLeaf):
         return f"combed {cm(progress)} {self.params['direction']}"
 
 
-@register_leaf("Withdraw")
+@register_node("Withdraw")
 class Withdraw(ToolMotionLeaf):
     """Pull the chopstick back along the tool axis (-z) by `distance`."""
 
     ARM = "chopstick_arm"
     FREE_SPACE = True  # a retreat: checked against the cell, as every free move
     PARAMS = (
-        _length("distance", "retreat along the tool -z [m]", 0.12, 0.005, 0.4),
-        _speed(0.03),
+        Param("distance", unit=LENGTH, default=0.12, min=0.005, max=0.4,
+              doc="retreat along the tool -z [m]"),
+        Param("speed", unit=SPEED, default=0.03, min=1e-3, max=0.1, doc="TCP speed [m/s]"),
     )
 
     def plan(self, start: Pose) -> MotionPlan:

@@ -14,11 +14,11 @@ from bt_cable.operator import (
     OperatorAnswer,
     PendingDecision,
 )
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import TIME, Kind, Param
+from bt_cable.registry import register_node
 
 
-@register_leaf("EscalateToOperator")
+@register_node("EscalateToOperator")
 class EscalateToOperator(Leaf):
     """Ask the operator to abort, retry or continue; succeed only on continue.
 
@@ -29,12 +29,13 @@ class EscalateToOperator(Leaf):
     """
 
     PARAMS = (
-        Param("question", "what to ask, one line", Kind.STRING,
-              default="The port is not clear. Clear it by hand and continue, retry, or abort?"),
-        Param("timeout", "how long to wait for an answer [s]", Kind.QUANTITY,
-              Dimension.TIME, 120.0, 1.0, 3600.0),
-        Param("default", "decision taken when nobody answers in time", Kind.CHOICE,
-              default="abort", choices=tuple(d.value for d in ALL_DECISIONS)),
+        Param("question", kind=Kind.STRING,
+              default="The port is not clear. Clear it by hand and continue, retry, or abort?",
+              doc="what to ask, one line"),
+        Param("timeout", unit=TIME, default=120.0, min=1.0, max=3600.0,
+              doc="how long to wait for an answer [s]"),
+        Param("default", choices=tuple(d.value for d in ALL_DECISIONS), default="abort",
+              doc="decision taken when nobody answers in time"),
     )
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:
@@ -55,11 +56,12 @@ class EscalateToOperator(Leaf):
             self._operator = AutoOperator(Decision.ABORT)
         return self._operator
 
-    def start(self) -> None:
+    def start(self) -> Status:
         self.answer = None
         self.decision = None
         self._pending = self.operator.ask(self.params["question"], ALL_DECISIONS,
                                           self.params["timeout"], node=self.node_path)
+        return Status.RUNNING
 
     def step(self) -> Status:
         assert self._pending is not None  # set by start()

@@ -9,25 +9,16 @@ from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.chopstick import HOLD_ANGULAR_SPEED, pre_insert_pose
 from bt_cable.leaves.common import cm, fault_evidence, mm, seconds
 from bt_cable.leaves.motion import MotionPlan, PoseTargetLeaf, ToolMotionLeaf, axial_travel
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import ANGULAR_SPEED, LENGTH, SPEED, TIME, Param
+from bt_cable.registry import register_node
 from bt_cable.robots.pose import Pose
 
-
-def _length(name: str, doc: str, default: float, lo: float, hi: float) -> Param:
-    return Param(name, doc, Kind.QUANTITY, Dimension.LENGTH, default, lo, hi)
-
-
-def _speed(default: float, hi: float = 0.25) -> Param:
-    return Param("speed", "TCP speed [m/s]", Kind.QUANTITY, Dimension.SPEED, default, 1e-3, hi)
+_ANGULAR_SPEED = Param("angular_speed", unit=ANGULAR_SPEED, default=math.radians(30.0),
+                       min=math.radians(1.0), max=math.radians(90.0),
+                       doc="tool rotation speed [rad/s]")
 
 
-_ANGULAR_SPEED = Param("angular_speed", "tool rotation speed [rad/s]", Kind.QUANTITY,
-                       Dimension.ANGULAR_SPEED, math.radians(30.0), math.radians(1.0),
-                       math.radians(90.0))
-
-
-@register_leaf("MoveToPreInsert")
+@register_node("MoveToPreInsert")
 class MoveToPreInsert(PoseTargetLeaf):
     """Move the gripper arm's TCP (the transceiver tip) in front of the target port.
 
@@ -37,10 +28,13 @@ class MoveToPreInsert(PoseTargetLeaf):
 
     ARM = "gripper_arm"
     PARAMS = (
-        _length("standoff", "TCP distance before the port plane [m]", 0.03, 0.005, 0.5),
-        _length("lateral", "offset along port x [m]", 0.0, -0.1, 0.1),
-        _length("vertical", "offset along port y (down) [m]", 0.0, -0.1, 0.1),
-        _speed(0.05),
+        Param("standoff", unit=LENGTH, default=0.03, min=0.005, max=0.5,
+              doc="TCP distance before the port plane [m]"),
+        Param("lateral", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="offset along port x [m]"),
+        Param("vertical", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="offset along port y (down) [m]"),
+        Param("speed", unit=SPEED, default=0.05, min=1e-3, max=0.25, doc="TCP speed [m/s]"),
         _ANGULAR_SPEED,
     )
 
@@ -53,7 +47,7 @@ class MoveToPreInsert(PoseTargetLeaf):
         return f"transceiver {cm(self.params['standoff'])} before the port"
 
 
-@register_leaf("ViewPort")
+@register_node("ViewPort")
 class ViewPort(PoseTargetLeaf):
     """Move the gripper arm so its camera looks into the port from `distance`.
 
@@ -66,10 +60,13 @@ class ViewPort(PoseTargetLeaf):
     JOINT_SPACE = True
 
     PARAMS = (
-        _length("distance", "camera distance before the port plane [m]", 0.15, 0.03, 0.6),
-        _length("lateral", "camera offset along port x [m]", 0.0, -0.1, 0.1),
-        _length("vertical", "camera offset along port y (down) [m]", 0.0, -0.1, 0.1),
-        _speed(0.15, hi=0.25),
+        Param("distance", unit=LENGTH, default=0.15, min=0.03, max=0.6,
+              doc="camera distance before the port plane [m]"),
+        Param("lateral", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="camera offset along port x [m]"),
+        Param("vertical", unit=LENGTH, default=0.0, min=-0.1, max=0.1,
+              doc="camera offset along port y (down) [m]"),
+        Param("speed", unit=SPEED, default=0.15, min=1e-3, max=0.25, doc="TCP speed [m/s]"),
         _ANGULAR_SPEED,
     )
 
@@ -90,15 +87,16 @@ class ViewPort(PoseTargetLeaf):
         return f"camera {cm(self.params['distance'])} before the port"
 
 
-@register_leaf("RetractGripper")
+@register_node("RetractGripper")
 class RetractGripper(ToolMotionLeaf):
     """Pull the gripper arm back along its tool axis (-z) by `distance`."""
 
     ARM = "gripper_arm"
     FREE_SPACE = True  # a retreat: checked against the cell, as every free move
     PARAMS = (
-        _length("distance", "retreat along the tool -z [m]", 0.08, 0.005, 0.4),
-        _speed(0.03, hi=0.1),
+        Param("distance", unit=LENGTH, default=0.08, min=0.005, max=0.4,
+              doc="retreat along the tool -z [m]"),
+        Param("speed", unit=SPEED, default=0.03, min=1e-3, max=0.1, doc="TCP speed [m/s]"),
     )
 
     def plan(self, start: Pose) -> MotionPlan:
@@ -113,25 +111,25 @@ class RetractGripper(ToolMotionLeaf):
         return f"retracted {cm(progress)}"
 
 
-@register_leaf("ReleaseTransceiver")
+@register_node("ReleaseTransceiver")
 class ReleaseTransceiver(Leaf):
     """Open the gripper and wait until it no longer holds the transceiver."""
 
     PARAMS = (
-        Param("timeout", "longest wait for the fingers to open [s]", Kind.QUANTITY,
-              Dimension.TIME, 2.0, 0.1, 30.0),
+        Param("timeout", unit=TIME, default=2.0, min=0.1, max=30.0,
+              doc="longest wait for the fingers to open [s]"),
     )
 
-    def start(self) -> None:
+    def start(self) -> Status:
         gripper = self.robot.gripper
         fault = gripper.fault()
         if fault is not None:
-            self.fail(f"ReleaseTransceiver cannot start: gripper fault: {fault.reason}",
-                      **fault_evidence(fault))
-            return
+            return self.fail(f"ReleaseTransceiver cannot start: gripper fault: {fault.reason}",
+                             **fault_evidence(fault))
         self._start_width = gripper.width()
         self._deadline = self.now() + self.params["timeout"]
         gripper.release()
+        return Status.RUNNING
 
     def step(self) -> Status:
         gripper = self.robot.gripper

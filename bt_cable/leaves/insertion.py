@@ -28,8 +28,8 @@ from bt_cable.leaves.common import (
 )
 from bt_cable.leaves.motion import axial_travel
 from bt_cable.leaves.search_path import SweepPath, check_sweep, raster_path, spiral_path
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import ADMITTANCE, FORCE, FRACTION, LENGTH, SPEED, Param
+from bt_cable.registry import register_node
 from bt_cable.robots.interface import Arm, Array
 from bt_cable.robots.pose import Pose, rotation_log
 
@@ -91,10 +91,6 @@ CORNER_DIRECTIONS: dict[str, tuple[float, float]] = {
 }
 
 
-def _q(name: str, doc: str, dim: Dimension, default: float, lo: float, hi: float) -> Param:
-    return Param(name, doc, Kind.QUANTITY, dim, default, lo, hi)
-
-
 def _depth_past_face(leaf: Leaf, pose: Pose) -> float:
     """How far the tool origin is past the believed port's face plane [m] (port +z).
 
@@ -144,13 +140,12 @@ class ForceLeaf(Leaf):
     def timeout_reason(self, pose: Pose, wrench: Array) -> str:
         raise NotImplementedError
 
-    def start(self) -> None:
+    def start(self) -> Status:
         arm = self.arm()
         fault = arm.fault()
         if fault is not None:
-            self.fail(f"{self.NODE_TYPE} cannot start: {arm.name} fault: {fault.reason}",
-                      **fault_evidence(fault))
-            return
+            return self.fail(f"{self.NODE_TYPE} cannot start: {arm.name} fault: {fault.reason}",
+                             **fault_evidence(fault))
         self._start_pose = arm.tool_pose()
         self._time_limit = self.limit()
         self._deadline = self.now() + self._time_limit
@@ -158,6 +153,7 @@ class ForceLeaf(Leaf):
         self._wrench: Array | None = None
         self._wrench_time = self.now()
         self.begin()
+        return Status.RUNNING
 
     def step(self) -> Status:
         arm = self.arm()
@@ -223,7 +219,7 @@ class ForceLeaf(Leaf):
             self.stop_motion()
 
 
-@register_leaf("Approach")
+@register_node("Approach")
 class Approach(ForceLeaf):
     """Move along the insertion axis until the contact force is felt (|Fz| >= contact_force).
 
@@ -233,13 +229,13 @@ class Approach(ForceLeaf):
     """
 
     PARAMS = (
-        _q("speed", "approach speed [m/s]", Dimension.SPEED, 0.005, 1e-4, 0.05),
-        _q("contact_force", "axial force that means contact [N]", Dimension.FORCE,
-           5.0, 0.5, 50.0),
-        _q("max_travel", "longest travel before giving up [m]", Dimension.LENGTH,
-           0.06, 1e-3, 0.3),
-        _q("entry_depth", "depth past the face plane that means the tip went straight in "
-           "(0: off) [m]", Dimension.LENGTH, 2e-3, 0.0, 0.02),
+        Param("speed", unit=SPEED, default=0.005, min=1e-4, max=0.05, doc="approach speed [m/s]"),
+        Param("contact_force", unit=FORCE, default=5.0, min=0.5, max=50.0,
+              doc="axial force that means contact [N]"),
+        Param("max_travel", unit=LENGTH, default=0.06, min=1e-3, max=0.3,
+              doc="longest travel before giving up [m]"),
+        Param("entry_depth", unit=LENGTH, default=2e-3, min=0.0, max=0.02,
+              doc="depth past the face plane that means the tip went straight in (0: off) [m]"),
     )
 
     def limit(self) -> float:
@@ -288,7 +284,7 @@ class _LeadIn:
         self.best_time = self.start_time
 
 
-@register_leaf("Search")
+@register_node("Search")
 class Search(ForceLeaf):
     """Sweep laterally while pressing until the axial force drops: the port opening.
 
@@ -304,18 +300,19 @@ class Search(ForceLeaf):
     """
 
     PARAMS = (
-        Param("pattern", "sweep shape", Kind.CHOICE, default="spiral",
-              choices=("spiral", "raster")),
-        _q("step", "distance between spiral turns or raster rows [m]", Dimension.LENGTH,
-           0.5e-3, 0.05e-3, 5e-3),
-        _q("radius", "extent of the sweep [m]", Dimension.LENGTH, 3e-3, 0.5e-3, 0.02),
-        _q("speed", "lateral sweep speed [m/s]", Dimension.SPEED, 2e-3, 1e-4, 0.02),
-        _q("press_force", "axial force held against the face [N]", Dimension.FORCE,
-           5.0, 0.5, 30.0),
-        _q("drop_ratio", "opening found below this fraction of the press force",
-           Dimension.FRACTION, 0.3, 0.05, 0.95),
-        _q("entry_depth", "forward travel past the face plane that confirms the opening [m]",
-           Dimension.LENGTH, 1.5e-3, 1e-4, 0.01),
+        Param("pattern", choices=("spiral", "raster"), default="spiral", doc="sweep shape"),
+        Param("step", unit=LENGTH, default=0.5e-3, min=0.05e-3, max=5e-3,
+              doc="distance between spiral turns or raster rows [m]"),
+        Param("radius", unit=LENGTH, default=3e-3, min=0.5e-3, max=0.02,
+              doc="extent of the sweep [m]"),
+        Param("speed", unit=SPEED, default=2e-3, min=1e-4, max=0.02,
+              doc="lateral sweep speed [m/s]"),
+        Param("press_force", unit=FORCE, default=5.0, min=0.5, max=30.0,
+              doc="axial force held against the face [N]"),
+        Param("drop_ratio", unit=FRACTION, default=0.3, min=0.05, max=0.95,
+              doc="opening found below this fraction of the press force"),
+        Param("entry_depth", unit=LENGTH, default=1.5e-3, min=1e-4, max=0.01,
+              doc="forward travel past the face plane that confirms the opening [m]"),
     )
 
     @classmethod
@@ -457,7 +454,7 @@ class Search(ForceLeaf):
                 f"({mm(offset[0])}, {mm(offset[1])}) without finding the opening")
 
 
-@register_leaf("Align")
+@register_node("Align")
 class Align(ForceLeaf):
     """Seat the transceiver against a port corner: push laterally until the side force is felt.
 
@@ -469,13 +466,16 @@ class Align(ForceLeaf):
     """
 
     PARAMS = (
-        Param("direction", "corner or side to seat against, in the port frame", Kind.CHOICE,
-              default="down_left", choices=tuple(CORNER_DIRECTIONS)),
-        _q("speed", "lateral push speed [m/s]", Dimension.SPEED, 1e-3, 1e-4, 0.01),
-        _q("lateral_force", "reaction force that means seated [N]", Dimension.FORCE,
-           3.0, 0.2, 30.0),
-        _q("press_force", "axial force held meanwhile [N]", Dimension.FORCE, 2.0, 0.0, 30.0),
-        _q("max_travel", "longest lateral push [m]", Dimension.LENGTH, 3e-3, 2e-4, 0.02),
+        Param("direction", choices=tuple(CORNER_DIRECTIONS), default="down_left",
+              doc="corner or side to seat against, in the port frame"),
+        Param("speed", unit=SPEED, default=1e-3, min=1e-4, max=0.01,
+              doc="lateral push speed [m/s]"),
+        Param("lateral_force", unit=FORCE, default=3.0, min=0.2, max=30.0,
+              doc="reaction force that means seated [N]"),
+        Param("press_force", unit=FORCE, default=2.0, min=0.0, max=30.0,
+              doc="axial force held meanwhile [N]"),
+        Param("max_travel", unit=LENGTH, default=3e-3, min=2e-4, max=0.02,
+              doc="longest lateral push [m]"),
     )
 
     def limit(self) -> float:
@@ -530,7 +530,7 @@ class Align(ForceLeaf):
                 f"{mm(self.params['max_travel'])} (reaction {newton(self._peak)})")
 
 
-@register_leaf("InsertTransceiver")
+@register_node("InsertTransceiver")
 class InsertTransceiver(ForceLeaf):
     """Drive the transceiver in by `depth` with lateral wrench correction; fail on a jam.
 
@@ -543,14 +543,15 @@ class InsertTransceiver(ForceLeaf):
     """
 
     PARAMS = (
-        _q("depth", "insertion depth to reach [m]", Dimension.LENGTH, 0.04, 1e-3, 0.1),
-        _q("speed", "insertion speed [m/s]", Dimension.SPEED, 5e-3, 1e-4, 0.05),
-        _q("jam_force", "pressing force that stops the drive [N]", Dimension.FORCE,
-           20.0, 1.0, 100.0),
-        _q("lateral_gain", "lateral admittance: speed per N of lateral force [m/s/N]",
-           Dimension.ADMITTANCE, 5e-4, 0.0, 0.01),
-        _q("seat_window", "a stop this close to the depth is the end stop: seated [m]",
-           Dimension.LENGTH, 0.0, 0.0, 0.02),
+        Param("depth", unit=LENGTH, default=0.04, min=1e-3, max=0.1,
+              doc="insertion depth to reach [m]"),
+        Param("speed", unit=SPEED, default=5e-3, min=1e-4, max=0.05, doc="insertion speed [m/s]"),
+        Param("jam_force", unit=FORCE, default=20.0, min=1.0, max=100.0,
+              doc="pressing force that stops the drive [N]"),
+        Param("lateral_gain", unit=ADMITTANCE, default=5e-4, min=0.0, max=0.01,
+              doc="lateral admittance: speed per N of lateral force [m/s/N]"),
+        Param("seat_window", unit=LENGTH, default=0.0, min=0.0, max=0.02,
+              doc="a stop this close to the depth is the end stop: seated [m]"),
     )
 
     def limit(self) -> float:

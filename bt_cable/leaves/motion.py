@@ -97,21 +97,20 @@ class ToolMotionLeaf(Leaf):
         return deg(value) if self.ANGULAR else cm(value)
 
     # -- lifecycle ----------------------------------------------------------------------
-    def start(self) -> None:
+    def start(self) -> Status:
         arm = self.arm()
         fault = arm.fault()
         if fault is not None:
-            self.fail(f"{self.NODE_TYPE} cannot start: {arm.name} fault: {fault.reason}",
-                      **fault_evidence(fault))
-            return
+            return self.fail(f"{self.NODE_TYPE} cannot start: {arm.name} fault: {fault.reason}",
+                             **fault_evidence(fault))
         self._start_pose = arm.tool_pose()
         plan = self.plan(self._start_pose)
         if plan is None:
-            return
+            return Status.FAILURE  # plan() failed, saying why
         if self.FREE_SPACE:
             plan = self._clear_plan(arm, plan)
             if plan is None:
-                return
+                return Status.FAILURE  # _clear_plan() failed, saying why
         self._plan = plan
         distance, angle = self._start_pose.error_to(plan.target)
         self._time_limit = time_limit(max(duration(distance, plan.linear_speed),
@@ -121,6 +120,7 @@ class ToolMotionLeaf(Leaf):
         self._stall = StallMonitor(now, 0.0, plan.min_progress)
         move = arm.move_tool_joint_space if plan.joint_space else arm.move_tool
         move(plan.target, linear_speed=plan.linear_speed, angular_speed=plan.angular_speed)
+        return Status.RUNNING
 
     def _clear_plan(self, arm: Arm, plan: MotionPlan) -> MotionPlan | None:
         """The plan if the cell finds its path clear; else a straight line instead of a

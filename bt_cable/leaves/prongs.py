@@ -14,8 +14,8 @@ from bt_cable.leaves.common import (
     seconds,
     time_limit,
 )
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import ANGLE, ANGULAR_SPEED, Param
+from bt_cable.registry import register_node
 
 #: The opening counts as reached within this tolerance [rad].
 OPENING_TOLERANCE = math.radians(0.5)
@@ -23,11 +23,6 @@ OPENING_TOLERANCE = math.radians(0.5)
 MIN_OPENING_PROGRESS = math.radians(1.0)
 #: Largest opening the hinge allows [rad].
 MAX_OPENING = math.radians(90.0)
-
-
-def _servo_speed(default_deg_s: float) -> Param:
-    return Param("speed", "hinge speed [rad/s]", Kind.QUANTITY, Dimension.ANGULAR_SPEED,
-                 math.radians(default_deg_s), math.radians(1.0), math.radians(360.0))
 
 
 class ProngLeaf(Leaf):
@@ -50,13 +45,12 @@ class ProngLeaf(Leaf):
     def target_angle(self) -> float:
         raise NotImplementedError
 
-    def start(self) -> None:
+    def start(self) -> Status:
         tool = self.robot.chopstick
         fault = tool.fault()
         if fault is not None:
-            self.fail(f"{self.NODE_TYPE} cannot start: chopstick fault: {fault.reason}",
-                      **fault_evidence(fault))
-            return
+            return self.fail(f"{self.NODE_TYPE} cannot start: chopstick fault: {fault.reason}",
+                             **fault_evidence(fault))
         speed = self.params["speed"]
         self._target = self.target_angle()
         self._start_opening = tool.opening()
@@ -66,6 +60,7 @@ class ProngLeaf(Leaf):
         self._stall = StallMonitor(now, 0.0, min(MIN_OPENING_PROGRESS, 0.25 * speed))
         tool.set_opening(self._target, speed=speed)
         self._commanded = True
+        return Status.RUNNING
 
     def step(self) -> Status:
         assert self._stall is not None  # set by start()
@@ -108,25 +103,30 @@ class ProngLeaf(Leaf):
 
 
 
-@register_leaf("Open")
+@register_node("Open")
 class Open(ProngLeaf):
     """Open the prongs to `angle`, pushing cables apart on either side (tool x)."""
 
     PARAMS = (
-        Param("angle", "prong opening [rad]", Kind.QUANTITY, Dimension.ANGLE,
-              math.radians(40.0), math.radians(2.0), MAX_OPENING),
-        _servo_speed(60.0),
+        Param("angle", unit=ANGLE, default=math.radians(40.0), min=math.radians(2.0),
+              max=MAX_OPENING,
+              doc="prong opening [rad]"),
+        Param("speed", unit=ANGULAR_SPEED, default=math.radians(60.0), min=math.radians(1.0),
+              max=math.radians(360.0),
+              doc="hinge speed [rad/s]"),
     )
 
     def target_angle(self) -> float:
         return float(self.params["angle"])
 
 
-@register_leaf("Close")
+@register_node("Close")
 class Close(ProngLeaf):
     """Close the prongs (opening 0)."""
 
-    PARAMS = (_servo_speed(60.0),)
+    PARAMS = (Param("speed", unit=ANGULAR_SPEED, default=math.radians(60.0), min=math.radians(1.0),
+                    max=math.radians(360.0),
+                    doc="hinge speed [rad/s]"),)
 
     def target_angle(self) -> float:
         return 0.0

@@ -8,15 +8,15 @@ from bt_cable.errors import RecoveryError
 from bt_cable.leaf import Leaf, Status
 from bt_cable.leaves.common import fault_evidence, seconds
 from bt_cable.operator import AutoOperator, Decision, Operator, PendingDecision
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import register_leaf
+from bt_cable.params import TIME, Kind, Param
+from bt_cable.registry import register_node
 from bt_cable.robots.interface import Arm, Fault
 
 #: What the operator may answer.
 RECOVER_OPTIONS = (Decision.CONTINUE, Decision.ABORT)
 
 
-@register_leaf("RecoverArm")
+@register_node("RecoverArm")
 class RecoverArm(Leaf):
     """Clear an arm's latched fault so that the tree can go on with it.
 
@@ -34,13 +34,13 @@ class RecoverArm(Leaf):
     """
 
     PARAMS = (
-        Param("arm", "the arm to recover", Kind.CHOICE, default="chopstick",
-              choices=("chopstick", "gripper")),
-        Param("ask", "ask the operator before clearing a fault", Kind.BOOL, default=True),
-        Param("timeout", "how long to wait for the operator's answer [s]", Kind.QUANTITY,
-              Dimension.TIME, 300.0, 1.0, 3600.0),
-        Param("recovery_timeout", "longest recovery once agreed [s]", Kind.QUANTITY,
-              Dimension.TIME, 30.0, 1.0, 300.0),
+        Param("arm", choices=("chopstick", "gripper"), default="chopstick",
+              doc="the arm to recover"),
+        Param("ask", kind=Kind.BOOL, default=True, doc="ask the operator before clearing a fault"),
+        Param("timeout", unit=TIME, default=300.0, min=1.0, max=3600.0,
+              doc="how long to wait for the operator's answer [s]"),
+        Param("recovery_timeout", unit=TIME, default=30.0, min=1.0, max=300.0,
+              doc="longest recovery once agreed [s]"),
     )
 
     def __init__(self, name: str, params: dict[str, object] | None = None) -> None:
@@ -64,19 +64,19 @@ class RecoverArm(Leaf):
                 f"(UR: find the cause of a protective stop before unlocking). Recover the "
                 f"arm and continue, or abort?")
 
-    def start(self) -> None:
+    def start(self) -> Status:
         self._pending = None
         self._recovering_since = None
         self._fault = self.arm.fault()
         if self._fault is None:
-            self.succeed(f"{self.params['arm']} arm: no fault")
-            return
+            return self.succeed(f"{self.params['arm']} arm: no fault")
         if not self.params["ask"]:
             self._recovering_since = self.now()
-            return
+            return Status.RUNNING
         operator = self._operator if self._operator is not None else AutoOperator(Decision.ABORT)
         self._pending = operator.ask(self._question(self._fault), RECOVER_OPTIONS,
                                      self.params["timeout"], node=self.node_path)
+        return Status.RUNNING
 
     def step(self) -> Status:
         assert self._fault is not None  # start() succeeded otherwise

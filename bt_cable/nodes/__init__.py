@@ -21,6 +21,6 @@ def default_registry() -> Registry:
 def control_registry() -> Registry:
     """A fresh Registry holding only the composites and decorators (for tests and tools)."""
     registry = Registry()
-    composites.register(registry)
-    decorators.register(registry)
+    for node_class in (*composites.NODES, *decorators.NODES):
+        registry.register(node_class)
     return registry

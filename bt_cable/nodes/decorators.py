@@ -1,7 +1,9 @@
 """Decorator node types (retry, timeout, repeat, invert, force_*, guard), registered in REGISTRY.
 
-py_trees' own Retry spends a tick per failed attempt and its Timeout reads wall time;
-these restart in the same tick and read the backend clock.
+py_trees' own Retry spends a tick per failed attempt, its Timeout reads wall time and its
+Repeat spends a tick per run: these restart in the same tick and read the backend clock.
+invert, force_success and force_failure are py_trees' Inverter, FailureIsSuccess and
+SuccessIsFailure (same statuses), saying in their feedback which child they overrode.
 """
 
 from __future__ import annotations
@@ -12,16 +14,38 @@ from typing import Any
 
 import py_trees
 
-from bt_cable.control_types import ControlNodeType, Slot, SlotKind
 from bt_cable.errors import BackendError, ParameterError
 from bt_cable.leaf import Leaf
 from bt_cable.node_meta import meta_of
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import REGISTRY, Category, Registry
+from bt_cable.params import TIME, Kind, Param
+from bt_cable.registry import DeclaredNode, Slot, SlotKind, register_node
 from bt_cable.robots.interface import Clock
 
 Behaviour = py_trees.behaviour.Behaviour
 Status = py_trees.common.Status
+
+
+CHILD = Slot("child", SlotKind.NODE, "The decorated node.")
+VARY = Slot(
+    "vary",
+    SlotKind.VARY,
+    "Per retry, overrides {'<id>.<param>': value} for descendant leaves (attempt 2, 3, ...; "
+    "the last entry applies to later attempts).",
+    required=False,
+)
+CONDITION = Slot(
+    "condition", SlotKind.NODE, "Checked every tick; the child runs while it succeeds."
+)
+
+
+def _checked(node_type: str, name: str, param: Param, value: Any) -> Any:
+    """`value` parsed against `param`, for a node built by hand (a tree's values are
+    parsed by the loader already, and pass unchanged)."""
+    try:
+        return param.parse(value)
+    except ParameterError as error:
+        raise ParameterError(f"{node_type} '{name}': parameter '{param.name}': "
+                             f"{error}") from None
 
 
 # -- retry ----------------------------------------------------------------------------------
@@ -53,31 +77,33 @@ def _split_key(key: str) -> tuple[str, str]:
     return node_id, param
 
 
-class Retry(py_trees.decorators.Decorator):
-    """Re-run the child after a failure, up to `attempts` times, varying leaf parameters.
+@register_node("retry")
+class Retry(py_trees.decorators.Decorator, DeclaredNode):
+    """Re-run the child after a failure, varying leaf parameters per attempt.
 
-    Before attempt k >= 2 the overrides `vary[k - 2]` (the last entry for later
-    attempts; none if `vary` is empty) are applied to the descendant leaves named by
-    id; the child restarts in the same tick. Base parameters are restored when the
-    retry ends (success, exhaustion or interruption).
+    Up to `attempts` times in all. Before attempt k >= 2 the overrides `vary[k - 2]`
+    (the last entry for later attempts; none if `vary` is empty) are applied to the
+    descendant leaves named by id; the child restarts in the same tick. Base parameters
+    are restored when the retry ends (success, exhaustion or interruption).
 
     Attributes:
         attempt: The current (or last) attempt, 1-based.
         history: The failed attempts of the current (or last) activation.
     """
 
+    PARAMS = (Param("attempts", kind=Kind.INT, default=3, min=1,
+                    doc="Total attempts, the first included."),)
+    SLOTS = (CHILD, VARY)
+
     def __init__(
         self,
         name: str,
         child: Behaviour,
-        attempts: int,
+        attempts: int = 3,
         vary: Sequence[Mapping[str, Any]] = (),
     ) -> None:
         super().__init__(name=name, child=child)
-        if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
-            raise ParameterError(f"retry '{name}': attempts must be an integer >= 1, got "
-                                 f"{attempts!r}")
-        self.attempts = attempts
+        self.attempts: int = _checked("retry", name, self.PARAMS[0], attempts)
         self.vary: list[dict[str, Any]] = [dict(entry) for entry in vary]
         for entry in self.vary:
             for key in entry:
@@ -85,6 +111,10 @@ class Retry(py_trees.decorators.Decorator):
         self.attempt = 1
         self.history: list[AttemptRecord] = []
         self._targets: dict[str, list[Leaf]] | None = None
+
+    @classmethod
+    def build(cls, name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Retry:
+        return cls(name, children[0], attempts=params["attempts"], vary=params.get("vary", ()))
 
     def overrides_for(self, attempt: int) -> dict[str, Any]:
         """The `vary` overrides in force during `attempt` (1-based)."""
@@ -196,19 +226,27 @@ class Retry(py_trees.decorators.Decorator):
 # -- timeout --------------------------------------------------------------------------------
 
 
-class Timeout(py_trees.decorators.Decorator):
-    """Fail (stopping the child) once the child has run `duration` [s] of backend time.
+@register_node("timeout")
+class Timeout(py_trees.decorators.Decorator, DeclaredNode):
+    """Fail, stopping the child, after a duration of backend (sim) time.
 
-    The clock is `robot.clock`, bound in `setup(robot=cell)`.
+    The child may run `duration` [s]; the clock is `robot.clock`, bound in
+    `setup(robot=cell)`.
     """
+
+    PARAMS = (Param("duration", unit=TIME, min=0.0, doc="Longest time the child may run."),)
+    SLOTS = (CHILD,)
 
     def __init__(self, name: str, child: Behaviour, duration: float) -> None:
         super().__init__(name=name, child=child)
-        if isinstance(duration, bool) or not isinstance(duration, int | float) or duration < 0:
-            raise ParameterError(f"timeout '{name}': duration must be >= 0 s, got {duration!r}")
-        self.duration = float(duration)
+        self.duration: float = _checked("timeout", name, self.PARAMS[0], duration)
         self._clock: Clock | None = None
         self.started_at = 0.0
+
+    @classmethod
+    def build(cls, name: str, params: Mapping[str, Any],
+              children: Sequence[Behaviour]) -> Timeout:
+        return cls(name, children[0], duration=params["duration"])
 
     def setup(self, **kwargs: Any) -> None:
         clock = getattr(kwargs.get("robot"), "clock", None)
@@ -263,19 +301,27 @@ class Timeout(py_trees.decorators.Decorator):
 # -- repeat, invert, force_* ----------------------------------------------------------------
 
 
-class Repeat(py_trees.decorators.Decorator):
-    """Run the child `count` times in a row (restarting in the same tick); fail on a failure.
+@register_node("repeat")
+class Repeat(py_trees.decorators.Decorator, DeclaredNode):
+    """Run the child a number of times in a row; fail on its first failure.
+
+    The child runs `count` times, restarting in the same tick.
 
     Attributes:
         completed: Successful runs in the current (or last) activation.
     """
 
+    PARAMS = (Param("count", kind=Kind.INT, min=1, doc="Successful runs needed."),)
+    SLOTS = (CHILD,)
+
     def __init__(self, name: str, child: Behaviour, count: int) -> None:
         super().__init__(name=name, child=child)
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ParameterError(f"repeat '{name}': count must be an integer >= 1, got {count!r}")
-        self.count = count
+        self.count: int = _checked("repeat", name, self.PARAMS[0], count)
         self.completed = 0
+
+    @classmethod
+    def build(cls, name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Repeat:
+        return cls(name, children[0], count=params["count"])
 
     def initialise(self) -> None:
         self.completed = 0
@@ -309,62 +355,80 @@ class Repeat(py_trees.decorators.Decorator):
         yield self
 
 
-class Invert(py_trees.decorators.Decorator):
-    """SUCCESS becomes FAILURE and FAILURE becomes SUCCESS; RUNNING stays."""
+class _OneChild(DeclaredNode):
+    """A decorator declared with one child and no parameters."""
 
-    def __init__(self, name: str, child: Behaviour) -> None:
-        super().__init__(name=name, child=child)
+    SLOTS = (CHILD,)
+
+    @classmethod
+    def build(cls, name: str, params: Mapping[str, Any],
+              children: Sequence[Behaviour]) -> Behaviour:
+        return cls(name, children[0])  # type: ignore[call-arg]
+
+
+@register_node("invert")
+class Invert(py_trees.decorators.Inverter, _OneChild):
+    """Swap the child's success and failure.
+
+    py_trees' Inverter; its feedback names the child: "'Comb' succeeded".
+    """
 
     def update(self) -> Status:
-        status = self.decorated.status
-        if status == Status.SUCCESS:
+        status = super().update()
+        if self.decorated.status == Status.SUCCESS:
             self.feedback_message = f"'{self.decorated.name}' succeeded"
-            return Status.FAILURE
-        if status == Status.FAILURE:
+        elif self.decorated.status == Status.FAILURE:
             self.feedback_message = f"'{self.decorated.name}' failed"
-            return Status.SUCCESS
         return status
 
 
-class ForceSuccess(py_trees.decorators.Decorator):
-    """FAILURE becomes SUCCESS; RUNNING stays."""
+@register_node("force_success")
+class ForceSuccess(py_trees.decorators.FailureIsSuccess, _OneChild):
+    """Report success when the child fails.
 
-    def __init__(self, name: str, child: Behaviour) -> None:
-        super().__init__(name=name, child=child)
+    py_trees' FailureIsSuccess; its feedback keeps the failure: "ignored failure: ...".
+    """
 
     def update(self) -> Status:
-        status = self.decorated.status
-        if status == Status.FAILURE:
+        status = super().update()
+        if self.decorated.status == Status.FAILURE:
             self.feedback_message = f"ignored failure: {self.decorated.feedback_message}"
-            return Status.SUCCESS
         return status
 
 
-class ForceFailure(py_trees.decorators.Decorator):
-    """SUCCESS becomes FAILURE; RUNNING stays."""
+@register_node("force_failure")
+class ForceFailure(py_trees.decorators.SuccessIsFailure, _OneChild):
+    """Report failure when the child succeeds.
 
-    def __init__(self, name: str, child: Behaviour) -> None:
-        super().__init__(name=name, child=child)
+    py_trees' SuccessIsFailure; its feedback names the child.
+    """
 
     def update(self) -> Status:
-        status = self.decorated.status
-        if status == Status.SUCCESS:
+        status = super().update()
+        if self.decorated.status == Status.SUCCESS:
             self.feedback_message = f"'{self.decorated.name}' succeeded (forced failure)"
-            return Status.FAILURE
         return status
 
 
 # -- guard ----------------------------------------------------------------------------------
 
 
-class Guard(py_trees.composites.Composite):
-    """Tick `condition` every tick; tick `child` only while it succeeds, else FAILURE.
+@register_node("guard")
+class Guard(py_trees.composites.Composite, DeclaredNode):
+    """Tick the child only while the condition succeeds; else fail.
 
-    A condition that fails (or is still running) interrupts a running child.
+    `condition` is ticked every tick; a condition that fails (or is still running)
+    interrupts a running child.
     """
+
+    SLOTS = (CONDITION, CHILD)
 
     def __init__(self, name: str, condition: Behaviour, child: Behaviour) -> None:
         super().__init__(name=name, children=[condition, child])
+
+    @classmethod
+    def build(cls, name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Guard:
+        return cls(name, children[0], children[1])
 
     @property
     def condition(self) -> Behaviour:
@@ -405,97 +469,5 @@ class Guard(py_trees.composites.Composite):
         yield self
 
 
-# -- factories and declarations -------------------------------------------------------------
-
-
-def make_retry(name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Retry:
-    return Retry(name, children[0], attempts=params["attempts"], vary=params.get("vary", ()))
-
-
-def make_timeout(name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Timeout:
-    return Timeout(name, children[0], duration=params["duration"])
-
-
-def make_repeat(name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Repeat:
-    return Repeat(name, children[0], count=params["count"])
-
-
-def make_invert(name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Invert:
-    return Invert(name, children[0])
-
-
-def make_force_success(
-    name: str, params: Mapping[str, Any], children: Sequence[Behaviour]
-) -> ForceSuccess:
-    return ForceSuccess(name, children[0])
-
-
-def make_force_failure(
-    name: str, params: Mapping[str, Any], children: Sequence[Behaviour]
-) -> ForceFailure:
-    return ForceFailure(name, children[0])
-
-
-def make_guard(name: str, params: Mapping[str, Any], children: Sequence[Behaviour]) -> Guard:
-    return Guard(name, children[0], children[1])
-
-
-CHILD = Slot("child", SlotKind.NODE, "The decorated node.")
-VARY = Slot(
-    "vary",
-    SlotKind.VARY,
-    "Per retry, overrides {'<id>.<param>': value} for descendant leaves (attempt 2, 3, ...; "
-    "the last entry applies to later attempts).",
-    required=False,
-)
-CONDITION = Slot(
-    "condition", SlotKind.NODE, "Checked every tick; the child runs while it succeeds."
-)
-
-
-def _decorator(
-    name: str, doc: str, params: tuple[Param, ...], factory: Any,
-    slots: tuple[Slot, ...] = (CHILD,),
-) -> ControlNodeType:
-    count = sum(1 for slot in slots if slot.kind is SlotKind.NODE)
-    return ControlNodeType(
-        name=name, category=Category.DECORATOR, doc=doc, params=params,
-        min_children=count, max_children=count, factory=factory, slots=slots,
-    )
-
-
-NODE_TYPES: tuple[ControlNodeType, ...] = (
-    _decorator(
-        "retry", "Re-run the child after a failure, varying leaf parameters per attempt.",
-        (Param("attempts", "Total attempts, the first included.", kind=Kind.INT, default=3,
-               minimum=1),),
-        make_retry, slots=(CHILD, VARY),
-    ),
-    _decorator(
-        "timeout", "Fail, stopping the child, after a duration of backend (sim) time.",
-        (Param("duration", "Longest time the child may run.", dimension=Dimension.TIME,
-               minimum=0.0),),
-        make_timeout,
-    ),
-    _decorator(
-        "repeat", "Run the child a number of times in a row; fail on its first failure.",
-        (Param("count", "Successful runs needed.", kind=Kind.INT, minimum=1),),
-        make_repeat,
-    ),
-    _decorator("invert", "Swap the child's success and failure.", (), make_invert),
-    _decorator("force_success", "Report success when the child fails.", (), make_force_success),
-    _decorator("force_failure", "Report failure when the child succeeds.", (), make_force_failure),
-    _decorator(
-        "guard", "Tick the child only while the condition succeeds; else fail.", (), make_guard,
-        slots=(CONDITION, CHILD),
-    ),
-)
-
-
-def register(registry: Registry) -> None:
-    """Add the decorator node types to `registry`."""
-    for node_type in NODE_TYPES:
-        registry.add(node_type)
-
-
-register(REGISTRY)
+NODES: tuple[type[DeclaredNode], ...] = (Retry, Timeout, Repeat, Invert, ForceSuccess,
+                                         ForceFailure, Guard)

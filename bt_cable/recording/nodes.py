@@ -217,8 +217,9 @@ class TreeIndex:
 
 def _type_of(behaviour: Behaviour) -> tuple[str, str]:
     node_type = getattr(behaviour, "NODE_TYPE", "")
-    if node_type:
-        return str(node_type), "leaf"
+    if node_type:  # declared on its class: a registered control node, or a leaf
+        registered = REGISTRY.get(node_type) if node_type in REGISTRY else None
+        return str(node_type), registered.category.value if registered else "leaf"
     for cls, name, category in _PY_TREES_TYPES:
         if isinstance(behaviour, cls):
             return name, category

@@ -37,7 +37,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("core", ("bt_cable.language", "bt_cable.nodes", "bt_cable.leaves", "bt_cable.leaf",
               "bt_cable.autonomy", "bt_cable.operator", "bt_cable.operator_channels",
               "bt_cable.runner", "bt_cable.trial", "bt_cable.recording", "bt_cable.backends",
-              "bt_cable.registry", "bt_cable.control_types", "bt_cable.node_meta")),
+              "bt_cable.registry", "bt_cable.node_meta")),
     ("robot", ("bt_cable.robots", "bt_cable.perception")),
     ("base", ("=bt_cable", "bt_cable.errors", "bt_cable.limits", "bt_cable.params",
               "bt_cable.data", "bt_cable.logs",

@@ -12,8 +12,8 @@ import pytest
 
 from bt_cable.leaf import Leaf
 from bt_cable.nodes import control_registry
-from bt_cable.params import Dimension, Kind, Param
-from bt_cable.registry import Category, NodeType, Registry
+from bt_cable.params import ANGLE, LENGTH, SPEED, TIME, Kind, Param
+from bt_cable.registry import Registry
 from bt_cable.robots.interface import Clock
 
 Status = py_trees.common.Status
@@ -34,10 +34,9 @@ class TestComb(Leaf):
 
     __test__ = False
     PARAMS = (
-        Param("length", "Stroke length.", dimension=Dimension.LENGTH, default=0.04,
-              minimum=0.001, maximum=0.5),
-        Param("direction", "Which way.", kind=Kind.CHOICE, choices=("left", "right")),
-        Param("speed", "Stroke speed.", dimension=Dimension.SPEED, default=0.02),
+        Param("length", unit=LENGTH, default=0.04, min=0.001, max=0.5, doc="Stroke length."),
+        Param("direction", choices=("left", "right"), doc="Which way."),
+        Param("speed", unit=SPEED, default=0.02, doc="Stroke speed."),
     )
     runs: ClassVar[list[float]] = []
 
@@ -51,8 +50,8 @@ class TestNeedsLength(Leaf):
 
     __test__ = False
     PARAMS = (
-        Param("length", "Stroke length.", dimension=Dimension.LENGTH),
-        Param("angle", "Tilt.", dimension=Dimension.ANGLE, default=0.0),
+        Param("length", unit=LENGTH, doc="Stroke length."),
+        Param("angle", unit=ANGLE, default=0.0, doc="Tilt."),
     )
     runs: ClassVar[list[float]] = []
 
@@ -67,7 +66,7 @@ class TestRunFor(Leaf):
     """Runs until `duration` of backend time has passed, then succeeds."""
 
     __test__ = False
-    PARAMS = (Param("duration", "How long.", dimension=Dimension.TIME, default=1.0),)
+    PARAMS = (Param("duration", unit=TIME, default=1.0, doc="How long."),)
 
     def __init__(self, name: str, params: Any = None) -> None:
         super().__init__(name, params)
@@ -87,9 +86,9 @@ class TestFlag(Leaf):
 
     __test__ = False
     PARAMS = (
-        Param("key", "Flag name.", kind=Kind.STRING, default="ok"),
-        Param("retries", "Unused integer.", kind=Kind.INT, default=1, minimum=0, maximum=9),
-        Param("enabled", "Unused flag.", kind=Kind.BOOL, default=True),
+        Param("key", kind=Kind.STRING, default="ok", doc="Flag name."),
+        Param("retries", kind=Kind.INT, default=1, min=0, max=9, doc="Unused integer."),
+        Param("enabled", kind=Kind.BOOL, default=True, doc="Unused flag."),
     )
     FLAGS: ClassVar[dict[str, bool]] = {}
 
@@ -118,12 +117,8 @@ LEAVES: dict[str, type[Leaf]] = {
 
 
 def add_leaf(registry: Registry, name: str, cls: type[Leaf]) -> None:
-    """Register a Leaf subclass in a private registry (what register_leaf does for REGISTRY)."""
-    registry.add(NodeType(
-        name=name, category=Category.LEAF, doc=(cls.__doc__ or "").strip().splitlines()[0],
-        params=cls.PARAMS, min_children=0, max_children=0, factory=cls,
-        outputs=cls.OUTPUTS,
-    ))
+    """Register a Leaf subclass in a private registry (what register_node does for REGISTRY)."""
+    registry.register(cls, name)
 
 
 def make_registry() -> Registry:

@@ -15,7 +15,7 @@ from language_doubles import TestComb, add_leaf
 from bt_cable.data import Output
 from bt_cable.language import build_tree, check_tree, load_tree
 from bt_cable.leaf import Leaf
-from bt_cable.params import Dimension, Kind, Param
+from bt_cable.params import ANGLE, FRACTION, LENGTH, Kind, Param
 from bt_cable.recording.attribution import attribute, format_attribution
 from bt_cable.recording.snapshot import TickTracker
 from bt_cable.registry import Registry
@@ -28,18 +28,16 @@ class TestMeasure(Leaf):
 
     __test__ = False
     PARAMS = (
-        Param("across", "What to write as 'across'.", kind=Kind.CHOICE,
-              choices=("left", "right"), default="right"),
-        Param("offset", "What to write as 'offset' [m].", dimension=Dimension.LENGTH,
-              default=0.03),
-        Param("ok", "Succeed (or fail).", kind=Kind.BOOL, default=True),
+        Param("across", choices=("left", "right"), default="right",
+              doc="What to write as 'across'."),
+        Param("offset", unit=LENGTH, default=0.03, doc="What to write as 'offset' [m]."),
+        Param("ok", kind=Kind.BOOL, default=True, doc="Succeed (or fail)."),
     )
     OUTPUTS = (
-        Output("across", "Comb direction across the cables.", Kind.CHOICE,
-               choices=("left", "right")),
-        Output("offset", "Start offset [m].", Kind.QUANTITY, Dimension.LENGTH),
-        Output("occlusion", "Occluded fraction [1].", Kind.QUANTITY, Dimension.FRACTION),
-        Output("heading", "Direction of the cables [rad].", Kind.QUANTITY, Dimension.ANGLE),
+        Output("across", choices=("left", "right"), doc="Comb direction across the cables."),
+        Output("offset", unit=LENGTH, doc="Start offset [m]."),
+        Output("occlusion", unit=FRACTION, doc="Occluded fraction [1]."),
+        Output("heading", unit=ANGLE, doc="Direction of the cables [rad]."),
     )
     ran: ClassVar[int] = 0
 
@@ -55,7 +53,7 @@ class TestLazy(Leaf):
     """Declares an output and forgets to give it."""
 
     __test__ = False
-    OUTPUTS = (Output("x", "A length [m].", Kind.QUANTITY, Dimension.LENGTH),)
+    OUTPUTS = (Output("x", unit=LENGTH, doc="A length [m]."),)
 
     def step(self) -> Any:
         return self.succeed("done")

@@ -154,7 +154,7 @@ def test_every_default_leaf_loads_and_builds_with_its_defaults(tmp_path: Path) -
     registry = default_registry()
     leaves = [t for t in registry if t.category is Category.LEAF]
     for node_type in leaves:
-        body = {p.name: p.default if p.default is not None else _example(p)
+        body = {p.name: _example(p) if p.required else p.default
                 for p in node_type.params}
         path = tmp_path / f"{node_type.name}.yaml"
         path.write_text(yaml.safe_dump({"bt_cable": 1, "root": {node_type.name: body}}))

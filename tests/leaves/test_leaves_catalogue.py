@@ -23,7 +23,7 @@ def test_every_exported_leaf_is_registered_under_its_name() -> None:
     assert set(LEAF_NAMES) <= registered
     for name in LEAF_NAMES:
         node_type = REGISTRY.get(name)
-        assert node_type.factory is getattr(bt_cable.leaves, name)
+        assert node_type.node_class is getattr(bt_cable.leaves, name)
         assert node_type.doc and node_type.doc.endswith((".", "?")), name
 
 
@@ -38,7 +38,7 @@ def test_parameters_are_declared_with_units_and_valid_defaults(name: str) -> Non
             assert param.minimum is not None and param.maximum is not None
             assert param.minimum <= param.default <= param.maximum, f"{name}.{param.name}"
         assert param.parse(param.default) == param.default
-    leaf = node_type.factory(name, {})
+    leaf = node_type.node_class(name, {})
     assert isinstance(leaf, Leaf)
 
 
@@ -57,7 +57,7 @@ def test_one_update_does_one_tick_of_work(name: str) -> None:
         cell.place_chopstick_tip(0.0, 0.0, -0.14)
     if name in {"Search"}:
         cell.place_gripper_tip(0.0, 0.0, -0.002)
-    leaf = REGISTRY.get(name).factory(name, {})
+    leaf = REGISTRY.get(name).node_class(name, {})
     leaf.setup(robot=cell)
     poses = (cell.chopstick_arm.tool_pose(), cell.gripper_arm.tool_pose())
     leaf.tick_once()

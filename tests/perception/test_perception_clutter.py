@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from bt_cable.leaves.assess import AssessClutter, choose_direction, plan_from
-from bt_cable.params import resolve_params
 from bt_cable.perception.clutter import (
     ClutterError,
     ClutterGeometry,
@@ -48,7 +47,7 @@ def assess(mask: np.ndarray, depth: np.ndarray | None = None, ignore: np.ndarray
 
 
 def plan(mask: np.ndarray):
-    return plan_from(assess(mask), resolve_params(AssessClutter.PARAMS, {}))
+    return plan_from(assess(mask), AssessClutter.parse_params({}))
 
 
 @pytest.mark.parametrize("angle", [0.0, 20.0, 45.0, 70.0, 90.0, -30.0])
@@ -143,7 +142,7 @@ def test_the_start_is_bounded() -> None:
     # Cables all over the region: the comb starts beyond the farthest (3.7 mm above the
     # axis at the layer) by the margin, but never beyond max_start.
     mask = cable_mask(0.0, count=5, pitch=0.004)
-    params = resolve_params(AssessClutter.PARAMS, {})
+    params = AssessClutter.parse_params({})
     assert -plan_from(assess(mask), params)["start_vertical"] == pytest.approx(0.0067, abs=3e-4)
     bounded = plan_from(assess(mask), {**params, "max_start": 0.005})
     assert -bounded["start_vertical"] == pytest.approx(0.005)
@@ -156,7 +155,7 @@ def test_a_region_outside_the_image_is_an_error() -> None:
 
 
 def test_the_prongs_aim_at_the_cables_depth_and_the_tips_keep_off_the_face() -> None:
-    params = resolve_params(AssessClutter.PARAMS, {})
+    params = AssessClutter.parse_params({})
     mask = cable_mask(0.0, offset=(0.0, 0.002))
     depth = np.full((ROWS, COLS), 0.15 - 0.08, dtype=np.float32)  # cables 8 cm out
     out = plan_from(assess(mask, depth=depth), params)

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from bt_cable.leaves.assess import AssessClutter, plan_from
-from bt_cable.params import resolve_params
 from bt_cable.perception.clutter import ClutterAssessment, ClutterGeometry, assess_clutter
 from bt_cable.perception.segmentation import CableSegmenter, SegmentationCalibration
 from bt_cable.robots.pose import Pose
@@ -44,7 +43,7 @@ def test_sim_mask(seed: int, angle: float, across: str) -> None:
     assert abs(math.degrees(a.cable_angle) - angle) < 5.0 and a.coherence > 0.8
     assert 0.3 < a.occlusion < 0.5
     assert 0.07 < a.nearest_cable <= a.cable_distance < 0.09  # the harness's depth
-    out = plan_from(a, resolve_params(AssessClutter.PARAMS, {}))
+    out = plan_from(a, AssessClutter.parse_params({}))
     # Nearly sideways cables: combed up or down the way they lean, opened up and down.
     assert out["across"] == across and out["start_lateral"] == 0.0
     assert math.degrees(out["open_roll"]) == pytest.approx(angle + 90.0, abs=5.0)
@@ -61,7 +60,7 @@ def test_rgb_through_the_segmentation_agrees_with_the_sim_mask(seed: int, angle:
     assert abs(from_rgb.cable_angle - from_mask.cable_angle) < math.radians(3.0)
     assert abs(from_rgb.occlusion - from_mask.occlusion) < 0.12  # segmentation IoU ~0.8
     assert abs(from_rgb.centroid_y - from_mask.centroid_y) < 1e-3
-    params = resolve_params(AssessClutter.PARAMS, {})
+    params = AssessClutter.parse_params({})
     a, b = plan_from(from_rgb, params), plan_from(from_mask, params)
     assert a["across"] == b["across"] == across
     assert a["start_vertical"] == pytest.approx(b["start_vertical"], abs=1.5e-3)

@@ -9,7 +9,7 @@ import py_trees
 
 from bt_cable.backends import BackendOptions
 from bt_cable.leaf import Leaf, Status
-from bt_cable.params import Dimension, Kind, Param
+from bt_cable.params import LENGTH, Param
 from bt_cable.robots.interface import (
     CameraFrame,
     Cell,
@@ -119,8 +119,8 @@ class Scripted(Leaf):
 
     NODE_TYPE = "Scripted"
     PARAMS = (
-        Param("depth", "how deep [m]", Kind.QUANTITY, Dimension.LENGTH, 0.05),
-        Param("direction", "which way", Kind.CHOICE, default="left", choices=("left", "right")),
+        Param("depth", unit=LENGTH, default=0.05, doc="how deep [m]"),
+        Param("direction", choices=("left", "right"), default="left", doc="which way"),
     )
 
     def __init__(self, name: str, *scripts: str, reason: str = "it failed",
@@ -139,9 +139,10 @@ class Scripted(Leaf):
         super().setup(**kwargs)
         self.setup_kwargs = kwargs
 
-    def start(self) -> None:
+    def start(self) -> Status:
         self.activations += 1
         self._step = 0
+        return Status.RUNNING
 
     def step(self) -> Status:
         script = self.scripts[min(self.activations - 1, len(self.scripts) - 1)]

@@ -46,7 +46,7 @@ def _draw(param: Param, rng: np.random.Generator) -> Any:
         hi = int(param.maximum if param.maximum is not None else lo + 10)
         return int(rng.integers(lo, hi + 1))
     if param.kind is Kind.QUANTITY:
-        default = float(param.default) if param.default is not None else 0.05
+        default = 0.05 if param.required else float(param.default)
         lo = param.minimum if param.minimum is not None else min(0.0, default)
         hi = param.maximum if param.maximum is not None else max(1.0, 10.0 * abs(default))
         return float(rng.uniform(lo, hi))
@@ -93,7 +93,7 @@ def test_fuzzed_primitive_parameters_send_no_command_outside_the_envelope() -> N
             setattr(cell, name, arm)
             guarded.append(arm)
         try:
-            leaf = node_type.factory(node_type.name, params)
+            leaf = node_type.node_class(node_type.name, params)
         except ParameterError:
             invalid += 1  # a combination the loader refuses too (e.g. a sweep step > 2 r)
             continue
