@@ -22,7 +22,7 @@ from typing import Any
 
 import py_trees
 
-from bt_cable.params import DataRef, Dimension, Kind, Param
+from bt_cable.params import DataRef, Dimension, Kind, Param, declared_kind
 
 _TREES = itertools.count(1)
 
@@ -47,12 +47,13 @@ class Output:
     dimension: Dimension | None
     choices: tuple[str, ...]
 
-    def __init__(self, name: str, *, doc: str, unit: Dimension | None = None,
+    def __init__(self, name: str, *, doc: str = "", unit: Dimension | None = None,
                  kind: Kind | None = None, choices: tuple[str, ...] = ()) -> None:
-        # The same rules as a parameter's declaration (name, doc, kind from unit/choices).
-        probe = Param(name, doc=doc, unit=unit, kind=kind, choices=choices)
-        for attribute in ("name", "doc", "kind", "dimension", "choices"):
-            object.__setattr__(self, attribute, getattr(probe, attribute))
+        choices = tuple(choices)
+        resolved = declared_kind("output", name, doc, unit, kind, choices)
+        for attribute, value in (("name", name), ("doc", doc), ("kind", resolved),
+                                 ("dimension", unit), ("choices", choices)):
+            object.__setattr__(self, attribute, value)
 
     @property
     def unit(self) -> str:

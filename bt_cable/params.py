@@ -179,29 +179,35 @@ REQUIRED: Any = _Required()
 _NAME = re.compile(r"^[a-z_][a-z0-9_]*$")
 
 
-def _declared_kind(name: str, unit: Dimension | None, kind: Kind | None,
-                   choices: tuple[str, ...]) -> Kind:
-    """The kind a declaration means: `unit=` a quantity, `choices=` a choice, else `kind=`."""
+def declared_kind(what: str, name: str, doc: str, unit: Dimension | None, kind: Kind | None,
+                  choices: tuple[str, ...]) -> Kind:
+    """Check the parts a parameter's and an output's declarations share (`what` names it:
+    "parameter", "output"), and return the kind it means: `unit=` a quantity, `choices=`
+    a choice, else `kind=`. DeclarationError says what is wrong."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise DeclarationError(f"{what} name {name!r} must be a lower-case identifier")
+    if not isinstance(doc, str) or not doc.strip():
+        raise DeclarationError(f"{what} '{name}': doc= must be a one-line description")
     if unit is not None:
         if not isinstance(unit, Dimension):
-            raise DeclarationError(f"parameter '{name}': unit= must be a Dimension such as "
+            raise DeclarationError(f"{what} '{name}': unit= must be a Dimension such as "
                                    f"LENGTH, got {unit!r}")
         if kind not in (None, Kind.QUANTITY):
-            raise DeclarationError(f"parameter '{name}': unit= is for quantities, not "
+            raise DeclarationError(f"{what} '{name}': unit= is for quantities, not "
                                    f"kind={kind}")
         return Kind.QUANTITY
     if choices:
         if kind not in (None, Kind.CHOICE):
-            raise DeclarationError(f"parameter '{name}': choices= is for choices, not "
+            raise DeclarationError(f"{what} '{name}': choices= is for choices, not "
                                    f"kind={kind}")
         return Kind.CHOICE
     if kind is None or kind is Kind.QUANTITY or kind is Kind.CHOICE:
         need = {None: "unit= (a quantity), choices= or kind=",
                 Kind.QUANTITY: "unit= (its Dimension)",
                 Kind.CHOICE: "choices="}[kind]
-        raise DeclarationError(f"parameter '{name}': the declaration needs {need}")
+        raise DeclarationError(f"{what} '{name}': the declaration needs {need}")
     if not isinstance(kind, Kind):
-        raise DeclarationError(f"parameter '{name}': kind= must be a Kind, got {kind!r}")
+        raise DeclarationError(f"{what} '{name}': kind= must be a Kind, got {kind!r}")
     return kind
 
 
@@ -242,7 +248,7 @@ class Param:
         self,
         name: str,
         *,
-        doc: str,
+        doc: str = "",  # required: checked below, so that the message names the parameter
         unit: Dimension | None = None,
         kind: Kind | None = None,
         default: Any = REQUIRED,
@@ -250,12 +256,8 @@ class Param:
         max: float | None = None,
         choices: tuple[str, ...] = (),
     ) -> None:
-        if not isinstance(name, str) or not _NAME.match(name):
-            raise DeclarationError(f"parameter name {name!r} must be a lower-case identifier")
-        if not isinstance(doc, str) or not doc.strip():
-            raise DeclarationError(f"parameter '{name}': doc= must be a one-line description")
         choices = tuple(choices)
-        resolved = _declared_kind(name, unit, kind, choices)
+        resolved = declared_kind("parameter", name, doc, unit, kind, choices)
         for word, bound in (("min", min), ("max", max)):
             if bound is None:
                 continue

@@ -362,7 +362,7 @@ class _OneChild(DeclaredNode):
 
     @classmethod
     def build(cls, name: str, params: Mapping[str, Any],
-              children: Sequence[Behaviour]) -> Behaviour:
+              children: Sequence[Behaviour]) -> Any:
         return cls(name, children[0])  # type: ignore[call-arg]
 
 
