@@ -69,6 +69,9 @@ class Leaf(py_trees.behaviour.Behaviour, DeclaredNode):
     def __init__(self, name: str, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(name=name)
         self._base_params: ParamValues = self.parse_params(params or {})
+        # Read every tick: a plain dict to merge from, and the data-bound ones found once.
+        self._base_dict: dict[str, Any] = dict(self._base_params)
+        self._data_refs: dict[str, DataRef] = self._base_params.data_refs()
         self._overrides: dict[str, Any] = {}
         self._inputs: dict[str, InputRecord] = {}
         self.written: dict[str, Any] = {}
@@ -94,7 +97,7 @@ class Leaf(py_trees.behaviour.Behaviour, DeclaredNode):
         """Effective parameters [SI]: declared values, the values read from the board in
         this activation (a DataRef until then), and any active overrides."""
         taken = {name: record.value for name, record in self._inputs.items()}
-        return {**self._base_params, **taken, **self._overrides}
+        return {**self._base_dict, **taken, **self._overrides}
 
     @property
     def inputs(self) -> dict[str, InputRecord]:
@@ -103,14 +106,14 @@ class Leaf(py_trees.behaviour.Behaviour, DeclaredNode):
 
     def data_refs(self) -> dict[str, DataRef]:
         """Parameters bound to another leaf's output (`{from: id.key}`), by name."""
-        return self._base_params.data_refs()
+        return self._data_refs
 
     def set_overrides(self, overrides: Mapping[str, Any]) -> None:
         """Replace the active overrides (already-parsed SI values); {} restores the base."""
         unknown = set(overrides) - set(self._base_params)
         if unknown:
             raise KeyError(f"{self.name}: unknown parameter(s) {sorted(unknown)}")
-        merged = {**self._base_params, **overrides}
+        merged = {**self._base_dict, **overrides}
         if not any(isinstance(v, DataRef) for v in merged.values()):
             self.check_params(merged)
         self._overrides = dict(overrides)
@@ -212,8 +215,10 @@ class Leaf(py_trees.behaviour.Behaviour, DeclaredNode):
     def _start(self) -> None:
         """Call `start()` and hold it to its contract: RUNNING, or the finished status."""
         status = self.start()
+        if status is Status.RUNNING and self.outcome is None:
+            return
         finished = self.outcome.status if self.outcome is not None else None
-        if status is not (Status.RUNNING if finished is None else finished):
+        if status is not finished:
             what = (f"finished it with {finished.name}" if finished is not None
                     else "did not call succeed() or fail()")
             raise BtCableError(f"{self.type_name} '{self.name}': start() returned "
