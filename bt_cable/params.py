@@ -364,9 +364,9 @@ def _fmt(value: float, param: Param) -> str:
 class ParamValues(Mapping[str, Any]):
     """A node's parameters, parsed against its declaration: typed values [SI], read-only.
 
-    What the loader hands a node (and what `parse_params` returns): every declared
-    parameter has its value (given, else the default); a `{from: id.key}` value stays a
-    DataRef, parsed when the leaf starts (bt_cable/data.py). A node given a ParamValues
+    What the loader hands a node (and what `DeclaredNode.parse_params` returns): every
+    declared parameter has its value (given, else the default); a `{from: id.key}` value
+    stays a DataRef, parsed when the leaf starts (bt_cable/data.py). A node given a ParamValues
     parsed against its own declaration takes it as it is: each value is parsed once.
 
     Attributes:
