@@ -174,6 +174,9 @@ class _Required:
     def __repr__(self) -> str:
         return "REQUIRED"
 
+    def __reduce__(self) -> str:
+        return "REQUIRED"  # unpickled as the module's one instance
+
 
 REQUIRED: Any = _Required()
 _NAME = re.compile(r"^[a-z_][a-z0-9_]*$")
@@ -286,6 +289,13 @@ class Param:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Param is read-only (setting {name!r})")
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {attribute: getattr(self, attribute) for attribute in self.__slots__}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:  # pickle (bt-eval's workers)
+        for attribute, value in state.items():
+            object.__setattr__(self, attribute, value)
 
     def _fields(self) -> tuple[Any, ...]:
         return tuple(getattr(self, attribute) for attribute in self.__slots__)

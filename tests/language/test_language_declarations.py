@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -63,6 +64,15 @@ def test_a_param_is_declared_with_keywords_only() -> None:
         Kind.QUANTITY, LENGTH, 0.04, 0.002, 0.2)
     assert not param.required
     assert Param("count", kind=Kind.INT, min=1, doc="runs").required
+
+
+def test_a_param_survives_pickling_as_worker_processes_need() -> None:
+    for param in (Param("count", kind=Kind.INT, min=1, doc="runs"),
+                  Param("length", unit=LENGTH, default=0.04, min=0.0, doc="stroke")):
+        copy = pickle.loads(pickle.dumps(param))
+        assert copy == param and copy.required is param.required
+        assert copy.parse("3 cm" if param.dimension else 2) == param.parse(
+            "3 cm" if param.dimension else 2)
 
 
 def test_an_output_follows_the_same_rules() -> None:
