@@ -95,7 +95,7 @@ def test_a_set_override_reaches_the_leaves_of_the_imported_tree(tmp_path: Path) 
         widths = [n.params["region_width"] for n in spec.root.walk()
                   if n.node_type == "IsPortClear"]
         assert opens and all(a == pytest.approx(math.radians(35)) for a in opens)
-        assert len(widths) == 3 and widths == pytest.approx([0.02] * 3)
+        assert len(widths) == 2 and widths == pytest.approx([0.02] * 2)  # P4, operator
 
 
 def test_tree_params_are_subtree_models_and_blackboard_entries(tmp_path: Path) -> None:
@@ -133,12 +133,11 @@ def test_an_include_becomes_a_subtree_and_comes_back_as_a_file(tmp_path: Path) -
     full = next(t for t in TREES if t.stem == "full_task")
     root = ET.parse(export(full, tmp_path / "full.xml")).getroot()
     assert root.get("BTCPP_format") == "4"
-    assert [t.get("ID") for t in root.iter("BehaviorTree")] == ["full_task", "p4_empty",
-                                                                  "p3_empty"]
+    assert [t.get("ID") for t in root.iter("BehaviorTree")] == ["full_task", "p4_empty"]
     assert main(["--import-xml", str(tmp_path / "full.xml"),
                  "--out", str(tmp_path / "main.yaml")]) == 0
     assert "file: p4_empty.yaml" in (tmp_path / "main.yaml").read_text()
-    assert (tmp_path / "p3_empty.yaml").exists()
+    assert (tmp_path / "p4_empty.yaml").exists()
 
 
 CONSTRUCTS = """\

@@ -13,7 +13,7 @@ from fake_cell import FakeCell
 from bt_cable.language.builder import build_tree
 from bt_cable.language.loader import load_tree
 from bt_cable.leaf import Leaf
-from bt_cable.leaves import chopstick
+from bt_cable.leaves import chopstick, insertion
 from bt_cable.operator import ScriptedOperator
 from bt_cable.robots.interface import Fault, FaultKind
 
@@ -102,8 +102,7 @@ def test_insert_only_seats_the_module_from_a_look_at_the_port(
     assert not cell.gripper.is_holding()
 
 
-def test_full_task_retries_with_varied_comb_then_falls_back_then_asks(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+def test_full_task_retries_with_varied_comb_then_asks(monkeypatch: pytest.MonkeyPatch) -> None:
     lengths: list[tuple[float, str]] = []
     original = chopstick.Comb.plan
 
@@ -114,17 +113,18 @@ def test_full_task_retries_with_varied_comb_then_falls_back_then_asks(
     monkeypatch.setattr(chopstick.Comb, "plan", spy)
     cell = FakeCell()
     occluded = np.ones((240, 320), dtype=bool)
-    # The two ViewPorts' captures, 3 P4 attempts and P3 see cables; clear after the
-    # operator
-    cell.camera.queue = [occluded] * 6
+    # Every capture sees cables until the operator has been asked: LookFromAfar, then per
+    # P4 attempt StandBack, LookAtPort, IsPortClear and the reset's StandBack, then the
+    # operator's LookAtPort; the check after the operator sees the port clear.
+    cell.camera.queue = [occluded] * 14
     operator = ScriptedOperator(["continue"])
     root, _ = run_tree("full_task", cell, operator=operator)
     assert root.status == py_trees.common.Status.SUCCESS
     # P4 combs down onto the port, then up (from below), then left across the hanging
-    # cables; P3 sweeps up through the region.
+    # cables; no P3 after them.
     assert lengths == [(pytest.approx(0.008), "down"), (pytest.approx(0.008), "up"),
-                       (pytest.approx(0.025), "left"), (pytest.approx(0.016), "up")]
-    assert len(operator.questions) == 1 and cell.camera.captures == 7
+                       (pytest.approx(0.025), "left")]
+    assert len(operator.questions) == 1 and cell.camera.captures == 15
 
 
 def test_full_task_recovers_the_chopstick_arm_once_the_operator_agrees(
@@ -153,24 +153,28 @@ def test_full_task_recovers_the_chopstick_arm_once_the_operator_agrees(
     assert cell.chopstick_arm.fault() is None and not cell.gripper.is_holding()
 
 
-def test_full_task_lets_a_pinched_cable_go_before_withdrawing() -> None:
+def test_full_task_takes_the_chopstick_out_before_the_module_goes_in(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     cell = FakeCell()
-    release = cell.gripper.release
+    seen: list[tuple[float, float]] = []  # (chopstick tip, module front) along port z [m]
+    original = insertion.Approach.start
 
-    def release_then_pinch() -> None:  # the prongs will close on a cable after insertion
-        release()
-        cell.chopstick.pinch_at = np.radians(3.8)
+    def spy(self: insertion.Approach) -> Any:
+        inv = cell.port_pose.inverse()
+        seen.append((float(inv.apply(cell.chopstick_arm.tool_pose().translation)[2]),
+                     float(inv.apply(cell.gripper_arm.tool_pose().translation)[2])))
+        return original(self)
 
-    cell.gripper.release = release_then_pinch  # type: ignore[method-assign]
+    monkeypatch.setattr(insertion.Approach, "start", spy)
     root, leaves = run_tree("full_task", cell)
     assert root.status == py_trees.common.Status.SUCCESS
-    by_name = {leaf.name: leaf for leaf in leaves}
-    assert by_name["Close"].outcome.reason.startswith("Close stalled at 3.8 deg")
-    assert by_name["LetGo"].outcome.status == py_trees.common.Status.SUCCESS
-    assert by_name["CloseOutside"].outcome.status == py_trees.common.Status.SUCCESS
-    assert cell.chopstick.opening() < np.radians(1.0)
-    tip = cell.port_pose.inverse().apply(cell.chopstick_arm.tool_pose().translation)
-    assert tip[2] < -0.12  # backed out of the cables before closing
+    names = [leaf.name for leaf in leaves]
+    order = ["BackOutAbovePort", "MoveOntoAxis", "InBetweenTheProngs",
+             "ChopstickOutOfTheWay", "Approach", "InsertTransceiver", "CloseOutside"]
+    assert [n for n in names if n in order] == order
+    (tip, front), = seen
+    assert tip < -0.15  # the prongs withdrawn past the gripper body's way in ...
+    assert front == pytest.approx(-0.01, abs=2e-3)  # ... with the module 1 cm before the port
 
 
 def test_full_task_aborts_when_nobody_helps() -> None:
