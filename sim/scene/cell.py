@@ -91,9 +91,11 @@ SOLVERS: dict[str, mujoco.mjtSolver] = {"newton": mujoco.mjtSolver.mjSOL_NEWTON,
 
 _YAW_PI: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
-PARK_QPOS: tuple[float, ...] = (-2.4, -2.1, -1.5, -3.5, 1.6, 0.0)
-"""Chopstick arm joints while the cables settle: the tool 43 cm back from the switch face,
-20 cm above the target port and out to the arm's own side (+y) [rad].
+PARK_QPOS: tuple[float, ...] = (-2.5, -1.6, -2.75, 1.6, 1.5, 0.0)
+"""Chopstick arm joints while the cables settle: the tool 31 cm back from the switch face,
+12 cm beyond the arm's base on its own side (+y) and 12 cm above the target port's height;
+no joint turns more than 0.52 rad on the way to the port, and the tool stays below 0.44 m
+[rad].
 
 The park also chooses the arm's configuration at the port, since joint-space goals are
 solved from it by differential IK: the shoulder turned so that the wrist_1 link lies on
