@@ -14,12 +14,13 @@ the same physics, step for step (the final states are compared and printed), wit
 the framework. The overhead ratio is trial / replay; the target is at most 1.15.
 
 A third column steps the settled scene the same number of times with the arms at rest
-(the baseline this bench used before 2026-12-17). It is not a fair baseline: a step
-with the prongs pressing cables costs more than a step of a resting scene, so that
-ratio mixes the framework's overhead with the physics of contact. Repeats alternate the
-three and report medians of the process's CPU time (`time.process_time`: MuJoCo steps on
-this thread, so it is the work done, and other jobs on a shared machine disturb it far
-less than the wall clock); wall times are printed beside them.
+(the baseline this bench used before 2026-12-17). It is not the same physics: a step with
+the prongs pressing cables can cost more than a step of a resting scene, so that ratio
+mixes the framework's overhead with the cost of contact (replay / rest says how much).
+Repeats alternate the three. Times are the process's CPU time (`time.process_time`:
+MuJoCo steps on this thread, so it is the work done, and other jobs on a shared machine
+disturb it far less than the wall clock); wall times are printed beside them. The
+headline is the median of the repeats' paired trial / replay ratios.
 """
 
 from __future__ import annotations
@@ -106,7 +107,9 @@ def main() -> None:
 
     trial = statistics.median(trial_s)
     replay, rest = statistics.median(replay_s), statistics.median(rest_s)
-    ratio = trial / replay
+    # Each repeat's trial and replay ran back to back under the same load: the median of
+    # the paired ratios is steadier on a shared machine than the ratio of the medians.
+    ratio = statistics.median(t / r for t, r in zip(trial_s, replay_s, strict=True))
     replay_check = ("the replay ends in the trial's final state, bit for bit" if same_state
                     else "the replay DIVERGED from the trial: not the same physics")
     cfg = settled.spec.config
@@ -128,7 +131,8 @@ def main() -> None:
         f"| bare mj_step replaying the trial's controls | {replay:.2f} | {steps / replay:.0f} |",
         f"| bare mj_step, arms at rest (old baseline) | {rest:.2f} | {steps / rest:.0f} |",
         "",
-        f"Ratio trial / replay: **{ratio:.3f}** (target <= {TARGET_RATIO}); {replay_check}. "
+        f"Ratio trial / replay (median of the repeats' paired ratios): **{ratio:.3f}** "
+        f"(target <= {TARGET_RATIO}; ratio of the medians {trial / replay:.3f}); {replay_check}. "
         f"Trial / rest: {trial / rest:.3f}; replay / rest: {replay / rest:.3f} (the cost of "
         "contact). Repeats trial/replay/rest, CPU [s]: "
         + ", ".join(f"{t:.2f}/{r:.2f}/{b:.2f}"
