@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -32,7 +34,10 @@ def test_replay_under_the_reference_reproduces_the_run_exactly(recording: Record
                                                                 reference: Trace) -> None:
     assert len(recording.times) == round((recording.end_time - recording.times[0]) / 0.004)
     assert np.array_equal(reference.final_qpos, recording.final_qpos)
-    assert len(reference.samples) == 1 + round(reference.sim_time / fidelity.SAMPLE_PERIOD)
+    # A sample at the start, every 0.5 s, and one at the end when that falls between two.
+    steps = round(reference.sim_time / 0.004)
+    per_sample = round(fidelity.SAMPLE_PERIOD / 0.004)
+    assert len(reference.samples) == 1 + math.ceil(steps / per_sample)
     again = fidelity.replay(recording, fidelity.REFERENCE)
     result = fidelity.compare(reference, again)
     assert result.passed and result.max_vertex_deviation == 0.0

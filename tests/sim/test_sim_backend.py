@@ -9,6 +9,7 @@ from bt_cable.backends import BackendOptions
 from bt_cable.errors import BackendError
 from bt_cable.leaf import Status
 from bt_cable.leaves import RecoverArm
+from bt_cable.leaves.chopstick import pre_insert_pose
 from bt_cable.robots.interface import MotionState
 from bt_cable.robots.pose import Pose
 from bt_cable.sim.backend import MAX_CABLE_STRAIN, SimCell, create_backend
@@ -99,7 +100,9 @@ def test_a_faulted_arm_ignores_motion_until_recovered_by_the_leaf() -> None:
                               angular_speed=0.5)  # out of reach
     fault = arm.fault()
     assert fault is not None and fault.reason == "IK: joint-space target unreachable"
-    target = cell.pose_in_front_of_port(0.15)
+    # P4's pre-insert pose: tips 7 cm before the aim point, 9 cm out, tilted 25 deg.
+    target = pre_insert_pose(cell.target_port().pose_world, 0.07, 0.0, 0.0, 0.0,
+                             np.radians(25.0), 0.09)
     arm.move_tool(target, linear_speed=0.25, angular_speed=1.5)
     cell.advance(0.5)
     assert arm.motion_state() is MotionState.FAULT  # latched: the move was not executed
