@@ -5,10 +5,10 @@ from __future__ import annotations
 import io
 import logging
 import re
-import socket
 from pathlib import Path
 
 import pytest
+from ports import free_port_pair
 from tree_texts import PRONGS_TREE
 
 from bt_cable import backends
@@ -16,28 +16,6 @@ from bt_cable.cli import bt_run
 from bt_cable.logs import LOG_LEVEL_ENV, configure_from_environment, configure_logging
 
 PRONGS = PRONGS_TREE
-
-
-@pytest.fixture(autouse=True)
-def restore_logging(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(LOG_LEVEL_ENV, raising=False)
-    logger = logging.getLogger("bt_cable")
-    monkeypatch.setattr(logger, "handlers", list(logger.handlers))
-    monkeypatch.setattr(logger, "level", logger.level)
-    monkeypatch.setattr(logger, "propagate", logger.propagate)
-
-
-def _free_port_pair() -> int:
-    for _ in range(50):
-        with socket.socket() as a, socket.socket() as b:
-            a.bind(("127.0.0.1", 0))
-            port = int(a.getsockname()[1])
-            try:
-                b.bind(("127.0.0.1", port + 1))
-            except OSError:
-                continue
-            return port
-    raise RuntimeError("no two consecutive free TCP ports")
 
 
 def test_the_level_decides_what_reaches_the_stream() -> None:
@@ -68,7 +46,7 @@ def test_bt_run_logs_at_info_only_when_asked(tmp_path: Path, monkeypatch: pytest
     tree = tmp_path / "prongs.yaml"
     tree.write_text(PRONGS)
     line = "bt-run: INFO: bt_cable.exchange.groot2: Groot2 publisher on tcp port"
-    port = _free_port_pair()
+    port = free_port_pair()
     assert bt_run.main([str(tree), "--groot2", str(port), "--out", str(tmp_path / "a")]) == 0
     quiet = capsys.readouterr()
     assert line not in quiet.err and "outcome: success" in quiet.out  # the transcript

@@ -3,38 +3,16 @@
 from __future__ import annotations
 
 import logging
-import socket
 from pathlib import Path
 
 import pytest
+from ports import free_port_pair
 from tree_texts import PRONGS_TREE
 
 from bt_cable import backends
 from bt_cable.cli import bt_eval, bt_run
 from bt_cable.exchange.groot2 import Groot2Publisher
 from bt_cable.language import load_tree
-from bt_cable.logs import LOG_LEVEL_ENV
-
-
-@pytest.fixture(autouse=True)
-def restore_logging(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(LOG_LEVEL_ENV, raising=False)
-    logger = logging.getLogger("bt_cable")
-    monkeypatch.setattr(logger, "handlers", list(logger.handlers))
-    monkeypatch.setattr(logger, "level", logger.level)
-
-
-def _free_port_pair() -> int:
-    for _ in range(50):
-        with socket.socket() as a, socket.socket() as b:
-            a.bind(("127.0.0.1", 0))
-            port = int(a.getsockname()[1])
-            try:
-                b.bind(("127.0.0.1", port + 1))
-            except OSError:
-                continue
-            return port
-    raise RuntimeError("no two consecutive free TCP ports")
 
 
 def _parse(argv: list[str]) -> object:
@@ -69,7 +47,7 @@ def test_the_publisher_binds_the_address_asked(tmp_path: Path) -> None:
     tree.write_text(PRONGS_TREE)
     spec = load_tree(tree)
     for host, bound in (("127.0.0.1", "tcp://127.0.0.1:"), ("*", "tcp://0.0.0.0:")):
-        port = _free_port_pair()
+        port = free_port_pair()
         publisher = Groot2Publisher(spec, port, host=host)
         publisher.start()
         try:
@@ -92,7 +70,7 @@ def test_bt_run_serves_groot2_on_loopback_unless_told(
     monkeypatch.setattr(bt_run, "Groot2Publisher", Recording)
     tree = tmp_path / "prongs.yaml"
     tree.write_text(PRONGS_TREE)
-    port = _free_port_pair()
+    port = free_port_pair()
     assert bt_run.main(["--groot2", str(port), str(tree), "--out", str(tmp_path / "a")]) == 0
     quiet = capsys.readouterr()
     assert f"Groot2 publisher on 127.0.0.1 port {port}" in quiet.out

@@ -6,7 +6,6 @@ import os
 import queue
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import threading
@@ -15,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import zmq
+from ports import free_port_pair
 
 from bt_cable.exchange.groot2 import Groot2Publisher, node_uids
 from bt_cable.language import load_tree
@@ -31,21 +31,6 @@ root:
       - Close: {name: CloseAfterwards}
 """
 LINE_TIMEOUT_S = 600  # two loaded cores: building and settling the scene can be slow
-
-
-def _free_port_pair() -> int:
-    """A port p such that p and p + 1 were both free a moment ago."""
-    for _ in range(50):
-        with socket.socket() as a:
-            a.bind(("127.0.0.1", 0))
-            port = a.getsockname()[1]
-            with socket.socket() as b:
-                try:
-                    b.bind(("127.0.0.1", port + 1))
-                except OSError:
-                    continue
-                return int(port)
-    raise RuntimeError("no two consecutive free TCP ports")
 
 
 def _btview() -> str:
@@ -73,7 +58,7 @@ def _wait_for(lines: queue.Queue[str | None], pattern: str, seen: list[str]) -> 
 def test_btview_snapshot_shows_a_live_sim_run(tmp_path: Path) -> None:
     tree = tmp_path / "watched.yaml"
     tree.write_text(WATCHED)
-    port = _free_port_pair()
+    port = free_port_pair()
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
            "PYTHONPATH": os.pathsep.join(sys.path)}
     run = subprocess.Popen(
@@ -126,7 +111,7 @@ def test_the_wire_format_is_groot2s(tmp_path: Path) -> None:
     tree = tmp_path / "watched.yaml"
     tree.write_text(WATCHED)
     spec = load_tree(tree)
-    port = _free_port_pair()
+    port = free_port_pair()
     publisher = Groot2Publisher(spec, port, host="127.0.0.1")
     publisher.start()
     context = zmq.Context()
@@ -164,7 +149,7 @@ def test_a_taken_port_is_a_clear_error(tmp_path: Path) -> None:
     tree = tmp_path / "watched.yaml"
     tree.write_text(WATCHED)
     spec = load_tree(tree)
-    port = _free_port_pair()
+    port = free_port_pair()
     first = Groot2Publisher(spec, port, host="127.0.0.1")
     first.start()
     try:
@@ -193,7 +178,7 @@ def test_it_answers_as_behaviortree_cpps_own_publisher(tree: Path) -> None:
 
     spec = load_tree(tree)
     leaves = {t.name for t in spec.registry if t.category is Category.LEAF}
-    ours = Groot2Publisher(spec, _free_port_pair(), host="127.0.0.1")
+    ours = Groot2Publisher(spec, free_port_pair(), host="127.0.0.1")
     served = ET.fromstring(ours.tree_xml)
     for element in served.iter():
         element.attrib.pop("_uid", None)
@@ -204,7 +189,7 @@ def test_it_answers_as_behaviortree_cpps_own_publisher(tree: Path) -> None:
     for name in sorted(leaves):
         factory.register_simple_action(name, lambda node: btpy.NodeStatus.SUCCESS)
     reference_tree = factory.create_tree_from_text(ET.tostring(served, encoding="unicode"))
-    theirs_port = _free_port_pair()
+    theirs_port = free_port_pair()
     reference = btpy.Groot2Publisher(reference_tree, theirs_port)
     ours.start()
     context = zmq.Context()
