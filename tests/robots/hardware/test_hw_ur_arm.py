@@ -187,11 +187,7 @@ def test_stale_data_is_detected_from_the_timestamp() -> None:
     arm, _, receive, clock = make_arm(stale_timeout=0.05)
     run(arm, clock, 0.02)
     receive.advance = False
-    deadline = time.monotonic() + 5.0
-    while arm.fault() is None and time.monotonic() < deadline:
-        clock.t += DT
-        arm.servo_cycle()
-        time.sleep(0.002)
+    cycle_until_faulted(arm, clock)
     fault = arm.fault()
     assert fault is not None and fault.kind is FaultKind.STALE_DATA
     assert fault.evidence["stale_for"] > 0.05
@@ -331,6 +327,16 @@ def test_recover_refuses_an_emergency_stop() -> None:
     assert "reconnect" not in control.calls and "reuploadScript" not in control.calls
 
 
+def cycle_until_faulted(arm: UrRtdeArm, clock: ManualClock, limit: float = 5.0) -> None:
+    """Run servo cycles (the clock stepping DT each) until the arm latches a fault, or
+    `limit` [s] of wall time has passed (the receive thread delivers on its own)."""
+    deadline = time.monotonic() + limit
+    while arm.fault() is None and time.monotonic() < deadline:
+        clock.t += DT
+        arm.servo_cycle()
+        time.sleep(0.002)
+
+
 def recover_link(arm: UrRtdeArm, clock: ManualClock, limit: float = 20.0) -> int:
     """Call recover() until ready, waiting on the reconnect thread in between."""
     calls = 0
@@ -396,11 +402,7 @@ def test_a_stale_receive_interface_is_disconnected_before_it_reconnects() -> Non
     arm, control, receive, clock = make_arm(stale_timeout=0.05)
     run(arm, clock, 0.01)
     receive.advance = False
-    deadline = time.monotonic() + 5.0
-    while arm.fault() is None and time.monotonic() < deadline:
-        clock.t += DT
-        arm.servo_cycle()
-        time.sleep(0.002)
+    cycle_until_faulted(arm, clock)
     assert arm.fault() is not None and arm.fault().kind is FaultKind.STALE_DATA
     receive.advance = True
     recover_link(arm, clock)  # FakeReceive.reconnect() refuses a live interface
