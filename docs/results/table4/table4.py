@@ -13,27 +13,17 @@ or closing the withdrawn chopstick).
 
 from __future__ import annotations
 
-import math
 import sqlite3
 import sys
 from collections import Counter
 
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of k successes in n trials [%]."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    d = 1.0 + z * z / n
-    m = p + z * z / (2 * n)
-    h = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
-    return 100.0 * (m - h) / d, 100.0 * (m + h) / d
+from bt_cable.eval.stats import wilson_interval
 
 
 def rate(k: int, n: int) -> str:
     """'k/n = r % [lo, hi]'."""
-    lo, hi = wilson(k, n)
-    return f"{k}/{n} = {100.0 * k / max(n, 1):.2f} % [{lo:.1f}, {hi:.1f}]"
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} = {100.0 * k / max(n, 1):.2f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def main(db: str) -> None:

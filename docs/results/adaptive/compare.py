@@ -1,0 +1,92 @@
+"""The adaptive trees against P1-P4 on the same scenes: paired clearance and McNemar's test.
+
+Pairs every trial of the adaptive store with the Table II store's trials of the same
+scene (port state, environment class, preset, seed): only scenes present in both count.
+"Cleared" is the evaluation camera's verdict after the run (occlusion below o_th), for
+the adaptive trees as for P1-P4. Run from the repository root:
+
+    .venv/bin/python docs/results/adaptive/compare.py docs/results/adaptive/eval.sqlite \\
+        docs/results/table2/eval.sqlite
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import statistics
+import sys
+from collections.abc import Mapping
+
+from bt_cable.eval.stats import mcnemar_exact, wilson_interval
+
+Scene = tuple[str, str, str, int]
+
+
+def load(db: str) -> dict[str, dict[Scene, dict[str, object]]]:
+    """policy -> scene -> {cleared, sim_time, in_tree, outcome} of a store (read-only)."""
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        rows = con.execute("SELECT policy, port_state, env_class, preset, seed, cleared, "
+                           "sim_time, outcome, result FROM trials").fetchall()
+    finally:
+        con.close()
+    out: dict[str, dict[Scene, dict[str, object]]] = {}
+    for policy, port, env, preset, seed, cleared, sim_time, outcome, result in rows:
+        clearance = (json.loads(result).get("clearance") or {})
+        out.setdefault(policy, {})[(port, env, preset, int(seed))] = {
+            "cleared": bool(cleared), "sim_time": float(sim_time), "outcome": outcome,
+            "in_tree": (clearance.get("in_tree") or {}).get("cleared")}
+    return out
+
+
+def pct(k: int, n: int) -> str:
+    """'r % [lo, hi] (k/n)' with the 95 % Wilson interval."""
+    lo, hi = wilson_interval(k, n)
+    return f"{100 * k / max(n, 1):.1f} [{100 * lo:.1f}, {100 * hi:.1f}] ({k}/{n})"
+
+
+def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
+            fixed: Mapping[str, Mapping[Scene, Mapping[str, object]]]) -> str:
+    """Markdown tables: rates on the shared scenes, McNemar against each fixed policy."""
+    lines = ["| port | policy | cleared | McNemar vs adaptive (b/c, p) | mean sim time [s] |",
+             "|---|---|---|---|---|"]
+    notes = []
+    for port in ("empty", "occupied"):
+        name = f"adaptive_{port}" if f"adaptive_{port}" in adaptive else "adaptive"
+        a = {k: v for k, v in adaptive.get(name, {}).items() if k[0] == port}
+        shared = sorted(set(a).intersection(*(
+            {k for k in fixed[p] if k[0] == port} for p in ("p1", "p2", "p3", "p4")
+            if p in fixed)))
+        if not shared:
+            continue
+        k = sum(bool(a[s]["cleared"]) for s in shared)
+        times = [float(a[s]["sim_time"]) for s in shared]
+        lines.append(f"| {port} | adaptive | {pct(k, len(shared))} | - | "
+                     f"{statistics.fmean(times):.1f} |")
+        for p in ("p1", "p2", "p3", "p4"):
+            f = fixed.get(p, {})
+            kf = sum(bool(f[s]["cleared"]) for s in shared)
+            b = sum(bool(a[s]["cleared"]) and not f[s]["cleared"] for s in shared)
+            c = sum(bool(f[s]["cleared"]) and not a[s]["cleared"] for s in shared)
+            lines.append(f"| {port} | {p} | {pct(kf, len(shared))} | {b}/{c}, "
+                         f"p = {mcnemar_exact(b, c):.3f} | "
+                         f"{statistics.fmean(float(f[s]['sim_time']) for s in shared):.1f} |")
+        verdicts = [(a[s]["in_tree"], a[s]["cleared"]) for s in shared
+                    if a[s]["in_tree"] is not None]
+        disagree = sum(t != e for t, e in verdicts)
+        notes.append(f"{port}: {len(shared)} shared scenes (seeds "
+                     f"{shared[0][3]}-{shared[-1][3]}); the tree's own last IsPortClear and "
+                     f"the evaluation camera disagree on {disagree} of {len(verdicts)}")
+    return "\n".join(lines + [""] + [f"- {n}" for n in notes])
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    print(compare(load(argv[0]), load(argv[1])))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
