@@ -57,6 +57,11 @@ def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
         shared = sorted(set(a).intersection(*(
             {k for k in fixed[p] if k[0] == port} for p in ("p1", "p2", "p3", "p4")
             if p in fixed)))
+        # A physics fault is not a measurement (docs/results.md): its scene is left out
+        # of the pairing, and counted.
+        faults = [s for s in shared if a[s]["outcome"] == "fault"
+                  or any(fixed[p][s]["outcome"] == "fault" for p in fixed if s in fixed[p])]
+        shared = [s for s in shared if s not in faults]
         if not shared:
             continue
         k = sum(bool(a[s]["cleared"]) for s in shared)
@@ -75,8 +80,11 @@ def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
                     if a[s]["in_tree"] is not None]
         disagree = sum(t != e for t, e in verdicts)
         notes.append(f"{port}: {len(shared)} shared scenes (seeds "
-                     f"{shared[0][3]}-{shared[-1][3]}); the tree's own last IsPortClear and "
-                     f"the evaluation camera disagree on {disagree} of {len(verdicts)}")
+                     f"{shared[0][3]}-{shared[-1][3]}"
+                     + (f", less {', '.join(str(s[3]) for s in faults)}: a physics fault"
+                        if faults else "")
+                     + f"); the tree's own last IsPortClear and the evaluation camera "
+                     f"disagree on {disagree} of {len(verdicts)}")
     return "\n".join(lines + [""] + [f"- {n}" for n in notes])
 
 

@@ -20,6 +20,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from bt_cable.backends import BackendOptions
@@ -42,9 +43,11 @@ BANDS = ((0.0, 0.068, "behind the tips (< 6.8 cm)"), (0.068, 0.12, "6.8-12 cm"),
 COMB_BAND = (-0.008, 0.0)  # port y (down) swept by P4's Comb
 
 
-def measure(seed: int, scene: str, env_class: str, tree: Path | None) -> dict[str, object]:
+def measure(seed: int, scene: str, env_class: str, tree: Path | None,
+            port_state: str = "empty") -> dict[str, object]:
     """Where the occluding cable points are before (and, with `tree`, after) a policy."""
-    settled = settle_scene(BackendOptions(seed=seed, scene=scene, env_class=env_class))
+    settled = settle_scene(BackendOptions(seed=seed, scene=scene, env_class=env_class,
+                                          port_state=port_state))
     cell = create_backend_from(settled)
     try:
         row = {"seed": seed, "before": locate(cell)}
@@ -63,13 +66,13 @@ def locate(cell: Any) -> dict[str, object]:
     cam = SegmentationCamera(model, spec.eval_camera, width=cell.settings.camera_width,
                              height=cell.settings.camera_height)
     try:
-        frame = cam.render(data, depth=True, rgb=False)
+        frame = cam.render(data, depth=True, rgb=False, ignore_cable=spec.target_cable_flex_id)
         K, pose = cam.intrinsics, cam.camera_pose(data)
     finally:
         cam.close()
     region = clearance_region_mask(spec.target_pose_world, DEFAULT_REGION_WIDTH,
                                    DEFAULT_REGION_HEIGHT, K, pose, frame.cable_mask.shape)
-    hits = frame.cable_mask & region
+    hits = frame.occluding_mask & region  # the port's own cable does not count
     pixels = np.argwhere(hits)
     points = back_project(pixels, K, pose, spec.target_pose_world, frame.depth, 0.075)
     out = -points[:, 2]  # port z points into the port
@@ -81,11 +84,24 @@ def locate(cell: Any) -> dict[str, object]:
              for lo, hi, label in BANDS}
     in_comb = (points[:, 1] >= COMB_BAND[0]) & (points[:, 1] <= COMB_BAND[1])
     target = spec.layout.port(spec.target_port)
+    port_from_world = spec.target_pose_world.inverse()
+    prongs = {}
+    for prong in ("a", "b"):
+        for section in range(6):
+            gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM,
+                                    f"chop_chopstick_prong_{prong}_g{section}")
+            if gid >= 0:
+                x, y, z = port_from_world.apply(data.geom_xpos[gid])
+                prongs[f"{prong}{section}"] = [round(100 * x, 2), round(100 * y, 2),
+                                               round(-100 * z, 2)]
     return {
+        "prongs_cm": prongs,
         "occlusion": len(pixels) / n_region,
         "bands": bands,
         "in_p4_comb_band": float(in_comb.sum()) / n_region,
         "median_out_cm": float(np.median(out) * 100) if len(out) else None,
+        "x_cm": [float(np.percentile(points[:, 0], q) * 100) for q in (10, 50, 90)]
+        if len(out) else None,
         "y_cm": [float(np.percentile(points[:, 1], q) * 100) for q in (10, 50, 90)]
         if len(out) else None,
         "ports": {str(p): round(n / n_region, 4) for p, n in per_port.most_common()},
@@ -98,11 +114,12 @@ def locate(cell: Any) -> dict[str, object]:
 def summary(m: dict[str, Any]) -> str:
     """One line of a `locate` result."""
     bands = ", ".join(f"{k} {v * 100:.1f}" for k, v in m["bands"].items())
+    x = "-" if m["x_cm"] is None else "/".join(f"{v:.2f}" for v in m["x_cm"])
     y = "-" if m["y_cm"] is None else "/".join(f"{v:.2f}" for v in m["y_cm"])
     out = "-" if m["median_out_cm"] is None else f"{m['median_out_cm']:.1f}"
     ports = ", ".join(f"{p}: {v * 100:.1f}" for p, v in m["ports"].items())
     return (f"occlusion {m['occlusion'] * 100:.1f} % | {bands} | P4 comb band "
-            f"{m['in_p4_comb_band'] * 100:.1f} | median {out} cm out, y p10/50/90 {y} cm "
+            f"{m['in_p4_comb_band'] * 100:.1f} | median {out} cm out, x p10/50/90 {x} cm, y {y} cm "
             f"| by port {ports}")
 
 
@@ -111,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default="1000:1010", help="first:last (exclusive)")
     parser.add_argument("--scene", default="default")
     parser.add_argument("--env-class", default="semi-chaotic")
+    parser.add_argument("--port-state", default="empty", choices=("empty", "occupied"))
     parser.add_argument("--tree", type=Path, default=None,
                         help="also run this tree (60 s budget) and locate what is left")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("measured.json"))
@@ -118,12 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     lo, hi = (int(v) for v in args.seeds.split(":"))
     rows = []
     for seed in range(lo, hi):
-        row = measure(seed, args.scene, args.env_class, args.tree)
+        row = measure(seed, args.scene, args.env_class, args.tree, args.port_state)
         rows.append(row)
         for stage in ("before", "after"):
             if stage in row:
                 print(f"seed {seed} {stage}: {summary(row[stage])}", flush=True)
     args.out.write_text(json.dumps({"scene": args.scene, "env_class": args.env_class,
+                                    "port_state": args.port_state,
                                     "tree": str(args.tree) if args.tree else None,
                                     "rows": rows}, indent=1) + "\n")
     return 0
