@@ -11,8 +11,13 @@ root:
       # transceiver past the rack post; from 30 cm out it stays clear.
       - ViewPort: {name: LookFromAfar, distance: 30 cm}
       - ViewPort: {name: LookAtPort, distance: 15 cm}
-      # Onto the port axis 10 cm out (beyond the row above's boots, 6.2 cm out), then in.
-      - MoveToPreInsert: {name: MoveOntoAxis, standoff: 10 cm}
+      # The way full_task.yaml comes in (docs/fidelity.md, "The two arms at the port"):
+      # from the viewing pose (the module 7 cm above the axis, over the switch) straight
+      # back 15 cm, down onto the axis 13 cm out, then in along it. A straight move from
+      # the viewing pose onto the axis passes the boot and pull tab of the port above
+      # (they reach 6.2 cm out of the face), and the collision check refuses it.
+      - RetractGripper: {name: BackOutAbovePort, distance: 15 cm}
+      - MoveToPreInsert: {name: MoveOntoAxis, standoff: 13 cm}
       - MoveToPreInsert: {standoff: 2.5 cm, speed: 3 cm/s}
       - Approach: {speed: 5 mm/s, contact_force: 3 N, max_travel: 4 cm}
       - Search: {pattern: spiral, step: 1 mm, radius: 6 mm, speed: 5 mm/s,

@@ -97,8 +97,9 @@ def test_insert_only_seats_the_module_from_a_look_at_the_port(
     root, leaves = run_tree("insert_only", cell)
     assert root.status == py_trees.common.Status.SUCCESS
     assert [leaf.NODE_TYPE for leaf in leaves] == [
-        "ViewPort", "ViewPort", "MoveToPreInsert", "MoveToPreInsert", "Approach", "Search",
-        "Align", "InsertTransceiver", "ReleaseTransceiver", "RetractGripper"]
+        "ViewPort", "ViewPort", "RetractGripper", "MoveToPreInsert", "MoveToPreInsert",
+        "Approach", "Search", "Align", "InsertTransceiver", "ReleaseTransceiver",
+        "RetractGripper"]
     assert not cell.gripper.is_holding()
 
 
