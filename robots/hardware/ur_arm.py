@@ -471,6 +471,13 @@ class UrRtdeArm(Arm):
             except Exception as exc:
                 log.debug("%s: dashboard disconnect: %s", self.name, exc)
             self._dashboard = None
+        # Destroy the ur_rtde interfaces here, not whenever the last reference to this
+        # arm goes: each destructor sleeps 0.5 s holding the GIL (ur_rtde 1.6.5), which
+        # stalls every Python thread, the other arm's servo thread included. Run by the
+        # cyclic garbage collector at a random moment, that stall is long enough for a
+        # running arm's RTDE watchdog to stop its control script.
+        self._control = None
+        self._receive = None
 
     # -- Arm interface ------------------------------------------------------------------
     def tool_pose(self) -> Pose:
@@ -780,7 +787,10 @@ class UrRtdeArm(Arm):
         try:
             snapshot, protective_stopped = self._reconnect()
         except Exception as exc:  # ur_rtde raises RuntimeError while the link is down
-            job.error = exc
+            # Without its traceback: that holds this frame, whose `job` holds the error, a
+            # reference cycle that would keep the arm (and its ur_rtde interfaces) alive
+            # until the cyclic garbage collector runs (see close()).
+            job.error = exc.with_traceback(None)
             return
         self._snapshot = snapshot  # the servo thread does not measure while link-faulted
         self._last_ts = snapshot.controller_time

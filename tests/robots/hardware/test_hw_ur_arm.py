@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -396,6 +398,51 @@ def test_recover_keeps_trying_an_unreachable_controller_then_says_so() -> None:
     receive.reachable = True  # plugged in again: a later RecoverArm reconnects
     recover_link(arm, clock)
     assert arm.fault() is None and receive.reconnects == 1
+
+
+def test_close_destroys_the_ur_rtde_interfaces_while_the_arm_is_still_referenced() -> None:
+    """ur_rtde 1.6.5's destructors sleep 0.5 s each holding the GIL: run whenever the last
+    reference to a closed arm goes (a garbage collection pass in a later test, a tree
+    still holding it), they stall every Python thread, another arm's servo thread too,
+    long enough for that arm's RTDE watchdog to stop its control script. close() ends them."""
+    refs: list[weakref.ref[Any]] = []
+
+    def made(fake: Any) -> Any:  # only the arm holds the fakes
+        refs.append(weakref.ref(fake))
+        return fake
+
+    arm = UrRtdeArm(arm_config(), SafetyEnvelope(LIMITS), ManualClock(),
+                    control_factory=lambda c: made(FakeControl()),
+                    receive_factory=lambda c: made(FakeReceive()), autostart=False)
+    arm.servo_cycle()
+    assert all(r() is not None for r in refs)
+    arm.close()
+    assert [r() for r in refs] == [None, None]  # gone at close(), the arm still referenced
+    arm.close()  # and closing twice stays safe
+
+
+def test_a_failed_reconnect_leaves_no_reference_cycle_holding_the_arm() -> None:
+    """The reconnect thread's error must not keep its own frame (and so the arm) alive."""
+    arm, control, receive, clock = make_arm(reconnect_timeout=5.0)
+    run(arm, clock, 0.01)
+    receive.connected = control.connected = False
+    receive.reachable = False
+    run(arm, clock, 0.01)
+    gc.disable()  # only reference counting may free the arm
+    try:
+        assert not arm.recover()  # starts the reconnect thread
+        job = arm._reconnect_job
+        assert job is not None and job.thread is not None
+        job.thread.join(5.0)
+        assert isinstance(job.error, RuntimeError)  # the controller could not be reached
+        del job
+        assert not arm.recover()  # the failed attempt is concluded: retried later
+        arm.close()
+        ref = weakref.ref(arm)
+        del arm
+        assert ref() is None
+    finally:
+        gc.enable()
 
 
 def test_a_stale_receive_interface_is_disconnected_before_it_reconnects() -> None:
