@@ -6,6 +6,7 @@ blocks) on its own 127.0.0.x address.
 
 from __future__ import annotations
 
+import gc
 import re
 import time
 from collections.abc import Iterator
@@ -286,6 +287,30 @@ def test_one_hung_controller_does_not_stall_the_other_arm() -> None:
         finally:
             a.close()
             b.close()
+
+
+def test_collecting_a_closed_arm_does_not_stall_a_running_one() -> None:
+    """ur_rtde's destructors hold the GIL 0.5 s each. A closed arm that a reference cycle
+    keeps (a tree, a traceback) is freed by the garbage collector at some later moment,
+    here in the middle of another arm's move: that must not stop the other arm's stream
+    for the 1 s its RTDE watchdog allows (close() has already destroyed the interfaces)."""
+    with EmulatorProcess("127.0.0.41", q_init=Q_HOME), \
+            EmulatorProcess("127.0.0.42", q_init=Q_HOME) as emu:
+        old = connect_arm("127.0.0.41")
+        old.close()
+        cycle: list[object] = [old]
+        cycle.append(cycle)
+        del old
+        arm = connect_arm("127.0.0.42")
+        try:
+            target = start_long_move(arm)
+            del cycle
+            gc.collect()
+            assert wait_until(lambda: arm.motion_state() is MotionState.REACHED), arm.fault()
+            assert emulator_tcp(emu).error_to(target)[0] < 3e-3
+            assert not emu.events("watchdog")[1:]  # set once, never fired
+        finally:
+            arm.close()
 
 
 def test_emulator_program_serves_and_rejects_bad_hosts(capsys: pytest.CaptureFixture[str]
