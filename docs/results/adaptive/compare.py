@@ -45,11 +45,19 @@ def pct(k: int, n: int) -> str:
     return f"{100 * k / max(n, 1):.1f} [{100 * lo:.1f}, {100 * hi:.1f}] ({k}/{n})"
 
 
+def mean_time(trials: Mapping[Scene, Mapping[str, object]], scenes: list[Scene],
+              cleared_only: bool) -> str:
+    """Mean simulated time of the scenes' trials (of the cleared ones only) [s], or '-'."""
+    times = [float(trials[s]["sim_time"]) for s in scenes  # type: ignore[arg-type]
+             if trials[s]["cleared"] or not cleared_only]
+    return f"{statistics.fmean(times):.1f}" if times else "-"
+
+
 def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
             fixed: Mapping[str, Mapping[Scene, Mapping[str, object]]]) -> str:
     """Markdown tables: rates on the shared scenes, McNemar against each fixed policy."""
-    lines = ["| port | policy | cleared | McNemar vs adaptive (b/c, p) | mean sim time [s] |",
-             "|---|---|---|---|---|"]
+    lines = ["| port | policy | cleared | McNemar vs adaptive (b/c, p) | mean sim time [s] "
+             "| time to clear [s] |", "|---|---|---|---|---|---|"]
     notes = []
     for port in ("empty", "occupied"):
         name = f"adaptive_{port}" if f"adaptive_{port}" in adaptive else "adaptive"
@@ -65,9 +73,8 @@ def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
         if not shared:
             continue
         k = sum(bool(a[s]["cleared"]) for s in shared)
-        times = [float(a[s]["sim_time"]) for s in shared]
         lines.append(f"| {port} | adaptive | {pct(k, len(shared))} | - | "
-                     f"{statistics.fmean(times):.1f} |")
+                     f"{mean_time(a, shared, False)} | {mean_time(a, shared, True)} |")
         for p in ("p1", "p2", "p3", "p4"):
             f = fixed.get(p, {})
             kf = sum(bool(f[s]["cleared"]) for s in shared)
@@ -75,7 +82,7 @@ def compare(adaptive: Mapping[str, Mapping[Scene, Mapping[str, object]]],
             c = sum(bool(f[s]["cleared"]) and not a[s]["cleared"] for s in shared)
             lines.append(f"| {port} | {p} | {pct(kf, len(shared))} | {b}/{c}, "
                          f"p = {mcnemar_exact(b, c):.3f} | "
-                         f"{statistics.fmean(float(f[s]['sim_time']) for s in shared):.1f} |")
+                         f"{mean_time(f, shared, False)} | {mean_time(f, shared, True)} |")
         verdicts = [(a[s]["in_tree"], a[s]["cleared"]) for s in shared
                     if a[s]["in_tree"] is not None]
         disagree = sum(t != e for t, e in verdicts)

@@ -1,4 +1,4 @@
-"""Where the cables that occlude the target port are, in the port frame, before any policy.
+"""Where the cables that occlude the target port are, in the port frame, before and after a policy.
 
 For each settled scene, the evaluation camera's segmentation and depth image of the
 clearance region are back-projected into the port frame (x across, y down, z out of the
@@ -8,7 +8,15 @@ fixed trees' prong tips stop 6.8 cm out of the face (Insert's face clearance, 6.
 plus 3 mm), the tool axis crosses the port axis 9 cm out, and P4's Comb sweeps the band
 from 0.8 cm above the axis down to it.
 
-    MUJOCO_GL=egl python docs/results/where/measure.py --seeds 1000:1010 --scene default
+    MUJOCO_GL=egl python docs/results/where/measure.py --seeds 1000:1010 \
+        --tree trees/p4_empty.yaml --out docs/results/where/p4_empty.json
+    MUJOCO_GL=egl python docs/results/where/measure.py --seeds 1000:1007 \
+        --tree trees/p4_empty.yaml --set start=0.8cm --set comb.direction=up \
+        --out docs/results/where/p4_up_empty.json
+
+The committed JSON files hold the rows of those runs; the rows of seeds 1000-1003, 1005
+and 1006 (and all of p4_up_empty.json) were written before the script recorded the
+points' x and the prongs' positions, so they lack `x_cm` and `prongs_cm`.
 """
 
 from __future__ import annotations
@@ -44,7 +52,8 @@ COMB_BAND = (-0.008, 0.0)  # port y (down) swept by P4's Comb
 
 
 def measure(seed: int, scene: str, env_class: str, tree: Path | None,
-            port_state: str = "empty") -> dict[str, object]:
+            port_state: str = "empty",
+            overrides: dict[str, str] | None = None) -> dict[str, object]:
     """Where the occluding cable points are before (and, with `tree`, after) a policy."""
     settled = settle_scene(BackendOptions(seed=seed, scene=scene, env_class=env_class,
                                           port_state=port_state))
@@ -52,7 +61,7 @@ def measure(seed: int, scene: str, env_class: str, tree: Path | None,
     try:
         row = {"seed": seed, "before": locate(cell)}
         if tree is not None:
-            result = run_trial(build_tree(load_tree(tree)), cell, budget_s=60.0)
+            result = run_trial(build_tree(load_tree(tree, overrides)), cell, budget_s=60.0)
             row["outcome"] = result.record.outcome
             row["after"] = locate(cell)
     finally:
@@ -131,12 +140,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port-state", default="empty", choices=("empty", "occupied"))
     parser.add_argument("--tree", type=Path, default=None,
                         help="also run this tree (60 s budget) and locate what is left")
+    parser.add_argument("--set", action="append", default=[], metavar="K=V",
+                        help="override a parameter of --tree (repeatable)")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("measured.json"))
     args = parser.parse_args(argv)
     lo, hi = (int(v) for v in args.seeds.split(":"))
+    overrides = dict(item.split("=", 1) for item in args.set)
     rows = []
     for seed in range(lo, hi):
-        row = measure(seed, args.scene, args.env_class, args.tree, args.port_state)
+        row = measure(seed, args.scene, args.env_class, args.tree, args.port_state, overrides)
         rows.append(row)
         for stage in ("before", "after"):
             if stage in row:
@@ -144,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps({"scene": args.scene, "env_class": args.env_class,
                                     "port_state": args.port_state,
                                     "tree": str(args.tree) if args.tree else None,
+                                    "set": overrides,
                                     "rows": rows}, indent=1) + "\n")
     return 0
 
