@@ -9,8 +9,8 @@ Why servoJ (joint position setpoints at 500 Hz) rather than speedL / speedJ:
   told to reach: the TCP of each setpoint inside the workspace box, joint limits, and
   the joint and TCP speeds between consecutive setpoints.
 * On a lost link a streamed servoJ holds its last target, while a speedL keeps moving
-  until the RTDE watchdog fires (DESIGN.md). The watchdog is set anyway and kicked
-  every cycle.
+  until the RTDE watchdog fires (DESIGN.md). The watchdog is set anyway; each cycle's
+  servoJ feeds it (see `_cycle`).
 
 Threads: the tree calls `move_tool`, `servo_twist`, `stop`, `motion_state`, ... which only
 swap the command under a lock and read the latest snapshot; a servo thread reads the
@@ -782,7 +782,7 @@ class UrRtdeArm(Arm):
         """The reconnect thread: reconnects, then clears the fault (or keeps the error).
 
         The fault is cleared here, right after the watchdog is set, so that the servo
-        thread kicks the new watchdog at once rather than at the tree's next tick.
+        thread feeds the new watchdog at once rather than at the tree's next tick.
         """
         try:
             snapshot, protective_stopped = self._reconnect()
@@ -1017,6 +1017,8 @@ class UrRtdeArm(Arm):
         else:
             q_next = self._cartesian_setpoint(mode, q_cmd, now)
         if q_next is None:
+            # Nothing to stream this cycle: keep the controller's RTDE watchdog fed.
+            self._call("kickWatchdog", self._control.kickWatchdog)
             return
         try:
             self._servo_envelope.check_joint_step(q_cmd, q_next, self._dt)
@@ -1044,7 +1046,15 @@ class UrRtdeArm(Arm):
                         "servoJ rejected by the controller (control script not ready)", {})
             return
         self.commands_sent += 1
-        self._call("kickWatchdog", self._control.kickWatchdog)
+        # No kickWatchdog after the servoJ: the servoJ's input package writes the command
+        # register input_int_register_0, which is the variable the watchdog watches, so it
+        # feeds the watchdog itself. A kickWatchdog package right behind it writes "no
+        # command" (0) into that register (ur_rtde 1.6.5), and the control script reads
+        # the register once per 2 ms cycle: whenever both packages reach the controller
+        # within one cycle the script sees the kick, not the servoJ, and the servo target
+        # is not updated. On a loaded machine (the emulator starved of CPU) that happened
+        # to every servoJ for a second or more: the arm stood still while the setpoints
+        # ran away, and the leaf failed as stalled.
         with self._lock:
             self._q_prev_cmd = q_cmd
             self._q_cmd = np.asarray(q_next, dtype=float)

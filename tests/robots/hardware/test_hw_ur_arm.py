@@ -121,7 +121,34 @@ def test_move_tool_reaches_the_target_with_every_setpoint_checked() -> None:
     assert dp < 1e-3 and dr < math.radians(0.5)
     steps = np.diff(np.array(control.servo_q), axis=0)
     assert np.max(np.abs(steps)) / DT <= LIMITS.max_joint_speed
-    assert control.kicks == len(control.servo_q)  # the watchdog kicked every cycle
+    assert control.kicks == 0  # each servoJ feeds the watchdog (see the test below)
+
+
+def test_the_control_script_sees_every_servoj_and_its_watchdog_is_fed() -> None:
+    """Nothing a cycle sends after its servoJ overwrites the servoJ's command register.
+
+    The control script reads input_int_register_0 once per 2 ms controller cycle. When a
+    servo cycle's packages all arrive within one controller cycle (back to back, as they
+    are sent), the script sees the last command written: a kickWatchdog ("no command")
+    after each servoJ hid every servoJ, and the arm stood still on a loaded machine. The
+    servoJ's own package writes that register, the watchdog's variable, so it feeds the
+    watchdog.
+    """
+    arm, control, _, clock = make_arm()
+    target = arm.tool_pose().translated_local([0.0, 0.0, 0.02])
+    arm.move_tool(target, linear_speed=0.05, angular_speed=0.5)
+    for cycle in range(round(0.2 / DT)):
+        clock.t += DT
+        arm.servo_cycle()
+        # What the script reads at the next controller cycle: this cycle's servoJ.
+        assert len(control.servo_q) == cycle + 1
+        assert control.command_register == 11, f"cycle {cycle}: the script misses the servoJ"
+    # Holding still, the cycles still stream (the same setpoint), feeding the watchdog.
+    arm.stop()
+    run(arm, clock, 0.5)
+    sent = len(control.servo_q)
+    run(arm, clock, 0.1)
+    assert len(control.servo_q) - sent == round(0.1 / DT) and control.command_register == 11
 
 
 def test_joint_space_move_and_twist() -> None:

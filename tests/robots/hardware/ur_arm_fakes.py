@@ -117,6 +117,9 @@ class FakeControl:
     kicks: int = 0
     receive: FakeReceive | None = None  # whose script runs again after reuploadScript
     connected: bool = True
+    #: input_int_register_0, the control script's command register, as ur_rtde 1.6.5
+    #: writes it: servoJ 11, kickWatchdog 0 ("no command").
+    command_register: int = 0
 
     def isConnected(self) -> bool:
         return self.connected
@@ -137,6 +140,7 @@ class FakeControl:
 
     def kickWatchdog(self) -> bool:
         self.kicks += 1
+        self.command_register = 0
         return True
 
     def servoJ(self, q: list[float], speed: float, acceleration: float, t: float,
@@ -145,6 +149,7 @@ class FakeControl:
             time.sleep(self.servo_delay)
         if self.accept:
             self.servo_q.append(list(q))
+            self.command_register = 11
         return self.accept
 
     def servoStop(self, a: float = 10.0) -> bool:
