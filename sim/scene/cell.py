@@ -35,6 +35,7 @@ from bt_cable.sim.scene.cables import (
     CableRoute,
     Discretisation,
     Ranges,
+    bend_radii,
     cable_kind,
     cables_spec,
     make_rest_shape_straight,
@@ -684,3 +685,36 @@ def settle(model: mujoco.MjModel, data: mujoco.MjData, duration: float) -> Settl
         raise SceneBuildError(f"physics diverged while settling (after {steps} steps)")
     return SettleReport(steps=steps, sim_time=steps * model.opt.timestep, wall_time=wall,
                         kinetic_energy=(ke0, kinetic_energy(model, data)))
+
+
+@dataclass(frozen=True)
+class CableBend:
+    """The tightest bend of one cable in a simulated state.
+
+    Attributes:
+        cable: The cable.
+        tightest: Smallest discrete bend radius over its interior vertices [m].
+        tightest_near_port: The same over the vertices within the config's
+            `port_zone_radius` of the target port's axis [m], or None if none is.
+    """
+
+    cable: CableInfo
+    tightest: float
+    tightest_near_port: float | None
+
+
+def cable_bends(spec: SceneSpec, model: mujoco.MjModel, data: mujoco.MjData) -> list[CableBend]:
+    """Every cable's tightest bend in `data` (e.g. after `settle`), in flex-id order."""
+    port = spec.layout.port(spec.target_port)
+    axis_o, axis_d = port.pose_world.translation, port.out_dir_world
+    bends = []
+    for cable in spec.cables:
+        adr, n = model.flex_vertadr[cable.flex_id], model.flex_vertnum[cable.flex_id]
+        p = data.flexvert_xpos[adr:adr + n]
+        r = bend_radii(p)
+        d = p[1:-1] - axis_o
+        near = np.linalg.norm(d - np.outer(d @ axis_d, axis_d), axis=1) \
+            < spec.config.port_zone_radius
+        bends.append(CableBend(cable, float(np.min(r)),
+                               float(np.min(r[near])) if near.any() else None))
+    return bends

@@ -15,7 +15,7 @@ from bt_cable.sim.scene.cables import (
     limit_bend,
     make_rest_shape_straight,
 )
-from bt_cable.sim.scene.cell import SceneConfig, build, generate_scene, settle
+from bt_cable.sim.scene.cell import SceneConfig, build, cable_bends, generate_scene, settle
 from bt_cable.sim.scene.errors import SceneBuildError, SceneConfigError
 
 pytestmark = pytest.mark.sim
@@ -138,13 +138,6 @@ def test_settled_cables_near_the_port_bend_no_tighter_than_the_bend_radius(seed:
     spec = generate_scene(cfg, np.random.default_rng(seed))
     model, data = build(spec)
     settle(model, data, 1.5)
-    port = spec.layout.port(spec.target_port)
-    axis_o, axis_d = port.pose_world.translation, port.out_dir_world
-    for cable in spec.cables:
-        adr, n = model.flex_vertadr[cable.flex_id], model.flex_vertnum[cable.flex_id]
-        p = data.flexvert_xpos[adr:adr + n]
-        r = bend_radii(p)
-        d = p[1:-1] - axis_o
-        near = np.linalg.norm(d - np.outer(d @ axis_d, axis_d), axis=1) < cfg.port_zone_radius
-        if near.any():
-            assert float(np.min(r[near])) >= cfg.physics.min_bend_radius, cable.name
+    for bend in cable_bends(spec, model, data):
+        if bend.tightest_near_port is not None:
+            assert bend.tightest_near_port >= cfg.physics.min_bend_radius, bend.cable.name

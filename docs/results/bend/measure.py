@@ -21,8 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_cable.sim.scene.cables import bend_radii
-from bt_cable.sim.scene.cell import SceneConfig, build, generate_scene, settle
+from bt_cable.sim.scene.cell import SceneConfig, build, cable_bends, generate_scene, settle
 
 
 def measure(scene: str, seed: int) -> dict[str, object]:
@@ -32,24 +31,14 @@ def measure(scene: str, seed: int) -> dict[str, object]:
     spec = generate_scene(cfg, np.random.default_rng(seed))
     model, data = build(spec)
     settle(model, data, 1.5)
-    port = spec.layout.port(spec.target_port)
-    axis_o, axis_d = port.pose_world.translation, port.out_dir_world
     limit = cfg.physics.min_bend_radius
-    cables = []
-    for cable in spec.cables:
-        adr, n = model.flex_vertadr[cable.flex_id], model.flex_vertnum[cable.flex_id]
-        p = data.flexvert_xpos[adr:adr + n]
-        r = bend_radii(p)
-        d = p[1:-1] - axis_o
-        near = np.linalg.norm(d - np.outer(d @ axis_d, axis_d), axis=1) < cfg.port_zone_radius
-        cables.append({"port": cable.port, "min": float(np.min(r)),
-                       "min_near": float(np.min(r[near])) if near.any() else None})
-    tight = [c for c in cables if c["min"] < limit]
-    tight_near = [c for c in cables if c["min_near"] is not None and c["min_near"] < limit]
-    return {"seed": seed, "limit": limit, "cables": len(cables),
-            "tight": [(c["port"], round(c["min"] * 100, 2)) for c in tight],
-            "tight_near_port": [(c["port"], round(c["min_near"] * 100, 2))  # type: ignore[operator]
-                                for c in tight_near]}
+    bends = cable_bends(spec, model, data)
+    return {"seed": seed, "limit": limit, "cables": len(bends),
+            "tight": [(b.cable.port, round(b.tightest * 100, 2))
+                      for b in bends if b.tightest < limit],
+            "tight_near_port": [(b.cable.port, round(b.tightest_near_port * 100, 2))
+                                for b in bends if b.tightest_near_port is not None
+                                and b.tightest_near_port < limit]}
 
 
 def main(argv: list[str] | None = None) -> int:
