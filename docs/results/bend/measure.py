@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         args.out.write_text(json.dumps({"scene": args.scene, "rows": rows}, indent=1) + "\n")
     scenes = sum(bool(r["tight"]) for r in rows)
     near = sum(bool(r["tight_near_port"]) for r in rows)
-    total = sum(len(r["tight"]) for r in rows)  # type: ignore[arg-type]
+    total = sum(len(r["tight"]) for r in rows if isinstance(r["tight"], list))
     print(f"{args.scene}: {scenes} of {len(rows)} scenes have a cable tighter than the bend "
           f"radius ({total} cables in all); {near} scenes have one in the port zone")
     return 0

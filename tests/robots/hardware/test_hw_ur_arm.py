@@ -411,12 +411,18 @@ def test_recover_reconnects_after_a_lost_link_and_holds_the_measured_pose() -> N
     assert "stopScript" in control.calls  # healthy again: the script is ended on close
 
 
-def test_recover_keeps_trying_an_unreachable_controller_then_says_so() -> None:
-    arm, control, receive, clock = make_arm(reconnect_timeout=1.0)
+def unplug(reconnect_timeout: float) -> tuple[UrRtdeArm, FakeReceive, ManualClock]:
+    """An arm that ran briefly, then lost its controller for good (cable out, unreachable)."""
+    arm, control, receive, clock = make_arm(reconnect_timeout=reconnect_timeout)
     run(arm, clock, 0.01)
     receive.connected = control.connected = False
     receive.reachable = False
     run(arm, clock, 0.01)
+    return arm, receive, clock
+
+
+def test_recover_keeps_trying_an_unreachable_controller_then_says_so() -> None:
+    arm, receive, clock = unplug(reconnect_timeout=1.0)
     assert arm.fault() is not None and arm.fault().kind is FaultKind.LOST_LINK
     with pytest.raises(RecoveryError, match=r"could not reconnect within 1 s \(.*Could not "
                                             r"connect.*check the cable"):
@@ -450,11 +456,7 @@ def test_close_destroys_the_ur_rtde_interfaces_while_the_arm_is_still_referenced
 
 def test_a_failed_reconnect_leaves_no_reference_cycle_holding_the_arm() -> None:
     """The reconnect thread's error must not keep its own frame (and so the arm) alive."""
-    arm, control, receive, clock = make_arm(reconnect_timeout=5.0)
-    run(arm, clock, 0.01)
-    receive.connected = control.connected = False
-    receive.reachable = False
-    run(arm, clock, 0.01)
+    arm, _, _ = unplug(reconnect_timeout=5.0)
     gc.disable()  # only reference counting may free the arm
     try:
         assert not arm.recover()  # starts the reconnect thread
