@@ -67,18 +67,47 @@ def _render(out: str) -> None:
     np.savez_compressed(out, **arrays)
 
 
-def fake_realsense(image: np.ndarray) -> Any:
-    """Just enough of pyrealsense2's API for the camera's own logic."""
+def fake_realsense(image: np.ndarray, depth: np.ndarray | None = None,
+                   depth_scale: float = 1e-4, fail_depth_start: bool = False) -> Any:
+    """Just enough of pyrealsense2's API for the camera's own logic.
+
+    Args:
+        image: The colour frame (HxWx3).
+        depth: The raw z16 depth frame that aligning to colour gives (HxW, in depth
+            units); None: 1000 units everywhere. The unaligned frame set's depth frame
+            is of another size, so only an aligned one fits the colour image.
+        depth_scale: Metres per depth unit, as the depth sensor reports it.
+        fail_depth_start: The pipeline refuses to start when a depth stream is enabled.
+
+    The module records what the camera asked of it: `rs.aligned_to` (the stream each
+    `rs.align` was made for) and `rs.configs` (each config's enable_* calls); the frame
+    sets it delivers are `rs.frameset` (from the pipeline) and `rs.aligned_frameset`.
+    """
+    aligned_raw = (np.full(image.shape[:2], 1000, np.uint16) if depth is None
+                   else np.asarray(depth, dtype=np.uint16))
     intr = SimpleNamespace(fx=400.0, fy=401.0, ppx=159.5, ppy=119.5, coeffs=[0.1, 0, 0, 0, 0])
-    profile = SimpleNamespace(get_stream=lambda s: SimpleNamespace(
-        as_video_stream_profile=lambda: SimpleNamespace(get_intrinsics=lambda: intr)))
-    frame = SimpleNamespace(get_data=lambda: image, __bool__=lambda: True)
-    frames = SimpleNamespace(get_color_frame=lambda: frame)
+    sensor = SimpleNamespace(get_depth_scale=lambda: depth_scale)
+    profile = SimpleNamespace(
+        get_stream=lambda s: SimpleNamespace(
+            as_video_stream_profile=lambda: SimpleNamespace(get_intrinsics=lambda: intr)),
+        get_device=lambda: SimpleNamespace(first_depth_sensor=lambda: sensor))
+    colour = SimpleNamespace(get_data=lambda: image)
+    # The depth imager's own view: another size than colour until aligned.
+    unaligned_depth = SimpleNamespace(get_data=lambda: np.ones((7, 9), np.uint16))
+    aligned_depth = SimpleNamespace(get_data=lambda: aligned_raw)
+    frames = SimpleNamespace(get_color_frame=lambda: colour,
+                             get_depth_frame=lambda: unaligned_depth)
+    aligned = SimpleNamespace(get_color_frame=lambda: colour,
+                              get_depth_frame=lambda: aligned_depth)
+    aligned_to: list[Any] = []
+    configs: list[Any] = []
 
     class Pipeline:
         stopped = False
 
         def start(self, config: Any) -> Any:
+            if fail_depth_start and any(c[:2] == ("stream", "depth") for c in config.calls):
+                raise RuntimeError("Couldn't resolve requests")
             return profile
 
         def wait_for_frames(self, timeout_ms: int) -> Any:
@@ -90,6 +119,7 @@ def fake_realsense(image: np.ndarray) -> Any:
     class Config:
         def __init__(self) -> None:
             self.calls: list[tuple[Any, ...]] = []
+            configs.append(self)
 
         def enable_device(self, serial: str) -> None:
             self.calls.append(("device", serial))
@@ -97,9 +127,20 @@ def fake_realsense(image: np.ndarray) -> Any:
         def enable_stream(self, *args: Any) -> None:
             self.calls.append(("stream", *args))
 
-    return SimpleNamespace(pipeline=Pipeline, config=Config,
-                           stream=SimpleNamespace(color="color"),
-                           format=SimpleNamespace(rgb8="rgb8"))
+    class Align:
+        def __init__(self, align_to: Any) -> None:
+            aligned_to.append(align_to)
+            self.align_to = align_to
+
+        def process(self, frameset: Any) -> Any:
+            assert frameset is frames
+            return aligned
+
+    return SimpleNamespace(pipeline=Pipeline, config=Config, align=Align,
+                           stream=SimpleNamespace(color="color", depth="depth"),
+                           format=SimpleNamespace(rgb8="rgb8", z16="z16"),
+                           aligned_to=aligned_to, configs=configs, frameset=frames,
+                           aligned_frameset=aligned)
 
 
 class FakeArm(Arm):

@@ -135,6 +135,9 @@ def test_cell_assembles_every_device(tmp_path: Path,
         assert _wait_until(lambda: abs(cell.chopstick.opening() - math.radians(30)) < 0.01)
         frame = cell.camera.capture()
         assert frame.cable_mask[100:110].mean() > 0.9 and frame.cable_mask[:90].mean() < 0.05
+        # examples/cell.yaml streams depth: the fake's 1000 units x 1e-4 m per unit.
+        assert frame.depth is not None and frame.depth.shape == (240, 320)
+        np.testing.assert_allclose(frame.depth, 0.1, rtol=1e-6)
         # The camera rides on the gripper arm: T_world_camera = T_world_tool T_tool_camera.
         np.testing.assert_allclose(frame.camera_pose.translation, [0.5, -0.27, 0.1826])
         port = cell.target_port()

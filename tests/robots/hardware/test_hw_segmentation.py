@@ -147,6 +147,77 @@ def test_realsense_camera_builds_frames_from_the_device() -> None:
     assert rs.pipeline.stopped
 
 
+def _depth_camera(rs: Any, **config: Any) -> RealSenseCamera:
+    image, truth = _synthetic(3, (240, 320))
+    cal = fit_calibration([image], [truth], cable_clusters=3, background_clusters=4)
+    return RealSenseCamera(RealSenseConfig(serial="123", width=320, height=240, **config),
+                           CableSegmenter(cal), lambda: Pose.identity(), _FakeClock(),
+                           realsense=rs)
+
+
+def test_realsense_depth_is_aligned_to_colour_in_metres() -> None:
+    """The D405's depth stream at the colour stream's size and rate, aligned to colour,
+    in metres (raw z16 units x the sensor's depth scale), 0 readings unknown (NaN)."""
+    image = np.zeros((240, 320, 3), np.uint8)
+    raw = np.tile(np.arange(320, dtype=np.uint16) + 700, (240, 1))  # 7.0..10.19 cm
+    raw[:20, :] = 0  # no depth there
+    rs = fake_realsense(image, depth=raw, depth_scale=1e-4)
+    camera = _depth_camera(rs)
+    camera.start()
+    assert rs.aligned_to == ["color"]  # depth onto the colour image, not colour onto depth
+    calls = rs.configs[0].calls
+    assert ("stream", "color", 320, 240, "rgb8", 30) in calls
+    assert ("stream", "depth", 320, 240, "z16", 30) in calls
+    assert camera.depth_scale == pytest.approx(1e-4)
+    frame = camera.capture()
+    assert frame.depth is not None
+    assert frame.depth.shape == frame.rgb.shape[:2] == frame.cable_mask.shape
+    assert frame.depth.dtype == np.float32
+    assert np.isnan(frame.depth[:20]).all() and np.isfinite(frame.depth[20:]).all()
+    np.testing.assert_allclose(frame.depth[20:], raw[20:] * 1e-4, rtol=1e-6)
+    assert frame.depth[100, 0] == pytest.approx(0.07) and frame.depth[100, 319] == \
+        pytest.approx(0.1019)
+    np.testing.assert_allclose(frame.intrinsics[0, 2], 159.5)  # colour intrinsics
+    camera.close()
+    assert rs.pipeline.stopped
+
+
+def test_realsense_depth_off_streams_colour_only() -> None:
+    rs = fake_realsense(np.zeros((240, 320, 3), np.uint8))
+    camera = _depth_camera(rs, depth=False)
+    camera.start()
+    frame = camera.capture()
+    assert frame.depth is None and camera.depth_scale is None and rs.aligned_to == []
+    assert not any(c[:2] == ("stream", "depth") for c in rs.configs[0].calls)
+
+
+def test_realsense_depth_errors_name_the_serial() -> None:
+    image = np.zeros((240, 320, 3), np.uint8)
+    camera = _depth_camera(fake_realsense(image, fail_depth_start=True))
+    with pytest.raises(CameraError, match=r"cannot start RealSense 123 colour and depth "
+                       r"streams 320x240 at 30 Hz: Couldn't resolve requests.*"
+                       r"camera\.depth: false"):
+        camera.start()
+    rs = fake_realsense(image, depth_scale=0.0)
+    with pytest.raises(CameraError, match=r"RealSense 123: depth scale 0\.0 m per unit"):
+        _depth_camera(rs).start()
+    assert rs.pipeline.stopped  # not left streaming
+    rs = fake_realsense(image)
+    camera = _depth_camera(rs, timeout=0.25)
+    camera.start()
+    rs.aligned_frameset.get_depth_frame = lambda: None
+    with pytest.raises(CameraError, match=r"RealSense 123: frame set without a depth frame"):
+        camera.capture()
+
+    def late(timeout_ms: int) -> Any:
+        raise RuntimeError(f"Frame didn't arrive within {timeout_ms}")
+
+    camera._pipeline.wait_for_frames = late
+    with pytest.raises(CameraError, match=r"RealSense 123: no frame within 0\.25 s: Frame "
+                       r"didn't arrive within 250"):
+        camera.capture()
+
+
 def test_missing_pyrealsense2_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # import raises ImportError
     with pytest.raises(CameraError, match=r"pip install 'bt-cable\[realsense\]'"):
