@@ -67,6 +67,8 @@ camera:                            # RealSense D405 on the gripper arm's wrist
   width: 640
   height: 480
   fps: 30
+  depth: true                      # also stream depth (same size and rate), aligned to
+                                   # colour, for AssessClutter's aim; false: colour only
   # Hand-eye calibration T_tool_camera (the optical frame: +z forward, +x right, +y
   # down) in the gripper arm's tool frame.
   tool_camera: {xyz: [0.0, -7 cm, -11.74 cm]}

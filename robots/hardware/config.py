@@ -3,9 +3,9 @@
 One file describes the whole cell: both arms (controller address, base calibration
 T_world_base, TCP offset T_flange_tcp, safety limits), the Robotiq gripper's socket, the
 chopstick servo (serial port, baud rate, ID, angle calibration), the wrist camera
-(serial number, hand-eye calibration T_tool_camera, segmentation calibration file) and
-the task (switch pose, target port, port state). `examples/cell.yaml` is a complete,
-commented example.
+(serial number, stream, depth on or off, hand-eye calibration T_tool_camera,
+segmentation calibration file) and the task (switch pose, target port, port state).
+`examples/cell.yaml` is a complete, commented example.
 
 Quantities may carry units as in tree files (`5 cm`, `30 deg`, `10 cm/s`); a bare number
 is SI. Poses are written `{xyz: [x, y, z], rpy: [roll, pitch, yaw]}`, rotations about the
@@ -160,6 +160,7 @@ class CellConfig:
             "gripper": f"{self.gripper.host}:{self.gripper.port}",
             "hinge": f"{self.hinge.port}@{self.hinge.baudrate}#{self.hinge.dxl_id}",
             "camera": self.camera.camera.serial or "(any)",
+            "camera_depth": self.camera.camera.depth,
             "segmentation": str(self.camera.segmentation) if self.camera.segmentation
             else None,
             "task": {"switch_face_center": list(self.task.switch_face_center),
@@ -396,7 +397,7 @@ _HINGE_SPEC: dict[str, tuple[str, Any]] = {
 _CAMERA_SPEC: dict[str, tuple[str, Any]] = {
     "serial": ("text", None), "width": ("int", (1, 4096)), "height": ("int", (1, 4096)),
     "fps": ("int", (1, 300)), "timeout": ("positive", Dimension.TIME),
-    "segmentation": ("text", None),
+    "depth": ("bool", None), "segmentation": ("text", None),
 }
 
 

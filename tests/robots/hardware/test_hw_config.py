@@ -132,3 +132,14 @@ def test_gripper_host_defaults_to_the_gripper_arm_and_port_pose_override() -> No
     assert cell.gripper.host == cell.gripper_arm.arm.host
     assert cell.task.port_pose is not None
     np.testing.assert_allclose(port_pose_world(cell.task).translation, [0.7, 0.01, 0.33])
+
+
+def test_camera_depth_is_on_unless_switched_off(tmp_path: Path) -> None:
+    assert load_cell_config(EXAMPLE).camera.camera.depth
+    assert parse_cell_config(_example_text().replace("  depth: true ", "  # "),
+                             EXAMPLE).camera.camera.depth  # default: on
+    cell = parse_cell_config(_example_text().replace("depth: true ", "depth: false "), EXAMPLE)
+    assert not cell.camera.camera.depth and cell.describe()["camera_depth"] is False
+    text = _example_text().replace("depth: true ", "depth: maybe ")
+    assert any(f":{_line_of(text, 'depth: maybe')}:10: camera.depth must be true or false"
+               in e for e in _errors(text, tmp_path))
