@@ -1,8 +1,8 @@
 bt_cable: 1
 name: adaptive
-doc: "Adaptive decluttering of an empty port: the wrist camera on the port axis, then assess, part, check and go again on the residual"
+doc: "Adaptive decluttering of an empty port: the wrist camera on the port axis, then assess, part, check, and go in again where the cables left lie"
 params:
-  attempts: 3
+  retries: 2                  # attempts after the first, each on what the last one left
 root:
   sequence:
     name: Adaptive
@@ -11,4 +11,4 @@ root:
       # in two steps, as in full_task.yaml (past the rack post from 30 cm out).
       - ViewPort: {name: LookFromAfar, distance: 30 cm}
       - ViewPort: {name: LookAtPort, distance: 15 cm}
-      - include: {file: adaptive_declutter.yaml, params: {attempts: "${attempts}"}}
+      - include: {file: adaptive_declutter.yaml, params: {retries: "${retries}"}}

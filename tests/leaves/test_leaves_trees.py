@@ -205,17 +205,34 @@ def test_adaptive_tree_parts_with_what_it_measured(name: str) -> None:
     assert rotate.params["angle"] == pytest.approx(np.pi / 2, abs=np.radians(3))
 
 
-def test_adaptive_goes_again_on_the_residual_with_a_new_assessment() -> None:
+def test_adaptive_plans_the_next_attempt_from_what_the_last_one_left() -> None:
     cell = FakeCell()
     residual = np.zeros((240, 320), dtype=bool)
-    residual[:, 150:158] = True  # what is left after the first attempt hangs down
-    # Views, first assessment, the failed check, the second assessment; then clear.
+    residual[:, 150:158] = True  # what the first attempt left hangs down
+    # Views, first assessment, the failed check; what is left (prongs still open); then
+    # clear for the last check.
     cell.camera.queue = [_sideways_cable()] * 4 + [residual]
     root, leaves = run_tree("adaptive", cell)
     assert root.status == py_trees.common.Status.SUCCESS
-    assessed = [leaf for leaf in root.iterate() if isinstance(leaf, Leaf)
-                and leaf.NODE_TYPE == "AssessClutter"]
-    comb = next(leaf for leaf in leaves if leaf.NODE_TYPE == "Comb")
-    assert len(assessed) == 1 and assessed[0].written["across"] in ("left", "right")
-    assert comb.params["direction"] == assessed[0].written["across"]  # the second one's
-    assert cell.camera.captures == 6  # views, assess, check, assess again, check
+    order = [(leaf.NODE_TYPE, leaf.bt_meta.node_id) for leaf in leaves
+             if leaf.NODE_TYPE in ("AssessClutter", "Close", "Withdraw")]
+    # What is left is measured before the chopstick closes and backs out (the cables it
+    # holds would spring back).
+    assert order == [("AssessClutter", "clutter"), ("AssessClutter", "residual"),
+                     ("Close", None), ("Withdraw", None)]
+    assessed = {leaf.bt_meta.node_id: leaf for leaf in leaves
+                if leaf.NODE_TYPE == "AssessClutter"}
+    assert assessed["clutter"].written["across"] in ("up", "down")  # the sideways cables
+    assert assessed["residual"].written["across"] in ("left", "right")  # the hanging one
+    second = [leaf for leaf in leaves if "/OnTheResidual/" in leaf.bt_meta.path]
+    kinds = {leaf.NODE_TYPE: leaf for leaf in reversed(second)}  # the first of each kind
+    move, insert, comb, rotate = (kinds[k] for k in ("MoveToPort", "Insert", "Comb", "Rotate"))
+    for leaf, param, output in ((move, "aim_distance", "aim_distance"),
+                                (move, "lateral", "start_lateral"),
+                                (insert, "depth", "insert_depth"),
+                                (comb, "direction", "across"),
+                                (rotate, "angle", "open_roll")):
+        assert leaf.inputs[param].ref == f"residual.{output}"
+        assert leaf.params[param] == assessed["residual"].written[output]
+    assert comb.params["direction"] in ("left", "right")  # across the cable that was left
+    assert cell.camera.captures == 6  # views, assess, check, what is left, check
