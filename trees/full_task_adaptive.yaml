@@ -15,7 +15,7 @@ root:
       - ViewPort: {name: LookFromAfar, distance: 30 cm}
       - ViewPort: {name: LookAtPort, distance: 15 cm}
       # Adaptive decluttering (trees/adaptive_declutter.yaml): assess, part, check, go
-      # again on the residual within its attempts and sim time, escalate last.
+      # again from what is left within its attempts and sim time, escalate last.
       - include:
           file: adaptive_declutter.yaml
           params:
