@@ -19,9 +19,17 @@ program stopped, rejected or slow commands, force limit), computes the next setp
 sends it. A controller that stops answering blocks the servo thread inside ur_rtde
 until ur_rtde's own timeout (4 s for servoJ); the call in flight is watched, and once it
 has taken longer than `command_timeout` the tree sees the fault (`fault()`,
-`motion_state()`) while the call is still blocked. ur_rtde 1.6.5 releases the GIL in
-that wait: with two arms on two emulators, the other arm kept streaming while one
-arm's servoJ blocked for 4 s (tests/robots/hardware/test_hw_ur_emulator.py).
+`motion_state()`) while the call is still blocked. The servo thread waits for the
+answer without the GIL: with two arms on two emulators, the other arm kept streaming
+while one arm's servoJ blocked for 4 s (tests/robots/hardware/test_hw_ur_emulator.py).
+
+Processes: the real receive and control interfaces each run in a child process of their
+own (`rtde_client.RtdeClient`). ur_rtde 1.6.5 crashes its process now and then when the
+link drops (a failing servoJ frees the socket under the control interface's own receive
+thread, docs/hardware.md "Lost links and ur_rtde crashes"); in a child, that crash is a
+lost link of this arm, which `recover()` repairs with fresh interfaces in fresh
+processes, and the other arm and the run go on. A servo cycle is two exchanges with the
+children: its reads in one, its servoJ in the other.
 
 ur_rtde does not say its interfaces are thread-safe, so calls into the control interface
 are serialized by a lock (`recover()` uploads the script again while the servo thread
@@ -45,6 +53,7 @@ import numpy.typing as npt
 
 from bt_cable.errors import BackendError, ConfigurationError, RecoveryError
 from bt_cable.robots.arm_motion import ArmMode, ArmMotion, joint_move_duration, within
+from bt_cable.robots.hardware.rtde_client import Call, RtdeClient
 from bt_cable.robots.hardware.safety import SafetyEnvelope, SafetyViolation
 from bt_cable.robots.ik.diff_ik import DiffIK, IKInfeasibleError
 from bt_cable.robots.interface import Arm, Clock, Fault, FaultKind, MotionState
@@ -61,6 +70,13 @@ log = logging.getLogger(__name__)
 RECEIVE_VARIABLES = ["timestamp", "actual_q", "actual_qd", "target_q", "actual_TCP_force",
                      "robot_mode", "safety_mode", "safety_status_bits", "runtime_state",
                      "robot_status_bits"]
+
+#: What a servo cycle reads from the receive interface, in this order (one exchange with
+#: its client process).
+_STATE_CALLS: tuple[Call, ...] = (
+    ("isConnected", ()), ("getTimestamp", ()), ("getActualQ", ()),
+    ("isProtectiveStopped", ()), ("isEmergencyStopped", ()), ("getRobotStatus", ()),
+    ("getSafetyMode", ()), ("getActualTCPForce", ()))
 
 #: Bit of robot_status_bits that says the program (the control script) runs.
 _PROGRAM_RUNNING_BIT = 1 << 1
@@ -212,22 +228,18 @@ ReceiveFactory = Callable[[UrArmConfig], Any]
 
 
 def default_receive_factory(config: UrArmConfig) -> Any:
-    """The real `RTDEReceiveInterface` with the arm's recipe."""
-    # here: optional extra [hardware]: only a real controller needs ur_rtde
-    import rtde_receive
-
-    return rtde_receive.RTDEReceiveInterface(config.host, config.frequency_hz,
-                                             RECEIVE_VARIABLES)
+    """The real `RTDEReceiveInterface` with the arm's recipe, in a child process."""
+    return RtdeClient("rtde_receive:RTDEReceiveInterface",
+                      (config.host, config.frequency_hz, RECEIVE_VARIABLES),
+                      what=f"{config.name} receive interface ({config.host})")
 
 
 def default_control_factory(config: UrArmConfig) -> Any:
-    """The real `RTDEControlInterface` (uploads ur_rtde's control script)."""
-    # here: optional extra [hardware]: only a real controller needs ur_rtde
-    import rtde_control
-
-    cls = rtde_control.RTDEControlInterface
-    flags = cls.FLAG_UPLOAD_SCRIPT if config.upload_script else 0
-    return cls(config.host, config.frequency_hz, flags)
+    """The real `RTDEControlInterface` (uploads ur_rtde's control script), in a child
+    process."""
+    return RtdeClient("bt_cable.robots.hardware.rtde_client:control_interface",
+                      (config.host, config.frequency_hz, config.upload_script),
+                      what=f"{config.name} control interface ({config.host})")
 
 
 DashboardFactory = Callable[[UrArmConfig], Any]
@@ -391,10 +403,13 @@ class UrRtdeArm(Arm):
                     f"at {ts})", arm=self.name, host=self.config.host, step="first data")
             time.sleep(0.005)
 
-    def _measure(self, ts: float, q: Array, pose: Pose | None = None) -> _Snapshot:
+    def _measure(self, ts: float, q: Array, pose: Pose | None = None,
+                 force_base: Any = None) -> _Snapshot:
         if pose is None:
             pose = self._ik.fk(q)  # the servo thread's own model (the constructor's before it)
-        force = np.asarray(self._receive.getActualTCPForce(), dtype=float)
+        if force_base is None:
+            force_base = self._receive.getActualTCPForce()
+        force = np.asarray(force_base, dtype=float)
         # actual_TCP_force is in the base axes at the TCP: rotate into the tool axes.
         R_base_tool = self._R_base_world @ pose.rotation
         wrench = np.concatenate([R_base_tool.T @ force[:3], R_base_tool.T @ force[3:]])
@@ -471,11 +486,12 @@ class UrRtdeArm(Arm):
             except Exception as exc:
                 log.debug("%s: dashboard disconnect: %s", self.name, exc)
             self._dashboard = None
-        # Destroy the ur_rtde interfaces here, not whenever the last reference to this
-        # arm goes: each destructor sleeps 0.5 s holding the GIL (ur_rtde 1.6.5), which
-        # stalls every Python thread, the other arm's servo thread included. Run by the
-        # cyclic garbage collector at a random moment, that stall is long enough for a
-        # running arm's RTDE watchdog to stop its control script.
+        # Drop the interfaces here, not whenever the last reference to this arm goes:
+        # an in-process ur_rtde interface's destructor sleeps 0.5 s holding the GIL
+        # (ur_rtde 1.6.5), which stalls every Python thread, the other arm's servo
+        # thread included. Run by the cyclic garbage collector at a random moment, that
+        # stall is long enough for a running arm's RTDE watchdog to stop its control
+        # script. (The default interfaces run in child processes: disconnect() ended them.)
         self._control = None
         self._receive = None
 
@@ -652,9 +668,11 @@ class UrRtdeArm(Arm):
         after the RTDE watchdog fired) is uploaded again and the watchdog set again.
         After a lost link, stale data or a command timeout, a reconnect runs in a
         thread of its own (the tick never waits on the network): it waits for the servo
-        thread's blocked call to return, reconnects the receive and control interfaces
-        (ur_rtde's `reconnect()`, which uploads the control script again when it no
-        longer runs), sets the watchdog and waits for fresh data; a failed attempt is
+        thread's blocked call to return, reconnects the receive interface and a control
+        interface that lost its connection (`RtdeClient.reconnect`: a fresh ur_rtde
+        interface in a fresh process, never ur_rtde's `reconnect()` on the old one; the
+        control interface uploads its script), uploads the script again if it still does
+        not run, sets the watchdog and waits for fresh data; a failed attempt is
         repeated every 0.5 s for up to `reconnect_timeout`. Then the fault is cleared
         and the arm holds where it is measured to be: the next command starts from the
         measured pose, not from the last setpoint before the fault. Each call does at
@@ -949,14 +967,19 @@ class UrRtdeArm(Arm):
                 self._motion.fault.kind in _UNREACHABLE_FAULTS:
             return False  # nothing fresh will come
         try:
-            connected = bool(rc.isConnected())
-            ts = float(rc.getTimestamp())
-            q = np.asarray(rc.getActualQ(), dtype=float)
-            protective = bool(rc.isProtectiveStopped())
-            emergency = bool(rc.isEmergencyStopped())
-            status = int(rc.getRobotStatus())
-            safety_mode = int(rc.getSafetyMode())
-        except Exception as exc:
+            if isinstance(rc, RtdeClient):  # one exchange with its process, not eight
+                values = rc.call_many(_STATE_CALLS)
+            else:
+                values = [getattr(rc, name)(*args) for name, args in _STATE_CALLS]
+            connected_v, ts_v, q_v, protective_v, emergency_v, status_v, mode_v, force = values
+            connected = bool(connected_v)
+            ts = float(ts_v)
+            q = np.asarray(q_v, dtype=float)
+            protective = bool(protective_v)
+            emergency = bool(emergency_v)
+            status = int(status_v)
+            safety_mode = int(mode_v)
+        except Exception as exc:  # ur_rtde's RuntimeError, or its client process ended
             self._latch(FaultKind.LOST_LINK, f"lost link: reading the controller failed: {exc}", {})
             return False
         now = time.monotonic()
@@ -964,7 +987,7 @@ class UrRtdeArm(Arm):
             self._last_ts = ts
             self._last_ts_change = now
         if q.shape == (6,) and np.all(np.isfinite(q)):
-            self._snapshot = self._measure(ts, q)
+            self._snapshot = self._measure(ts, q, force_base=force)
         if not connected:
             self._latch(FaultKind.LOST_LINK, "lost link: RTDE receive interface disconnected",
                         {"controller_time": ts})

@@ -25,6 +25,7 @@ from ur_arm_fakes import (
 
 from bt_cable.errors import ConfigurationError, RecoveryError
 from bt_cable.robots.hardware import ur_arm
+from bt_cable.robots.hardware.rtde_client import RtdeClient
 from bt_cable.robots.hardware.safety import SafetyEnvelope
 from bt_cable.robots.hardware.ur_arm import ArmConnectionError, UrRtdeArm
 from bt_cable.robots.ik.diff_ik import DiffIK
@@ -419,6 +420,41 @@ def unplug(reconnect_timeout: float) -> tuple[UrRtdeArm, FakeReceive, ManualCloc
     receive.reachable = False
     run(arm, clock, 0.01)
     return arm, receive, clock
+
+
+def test_a_crash_in_ur_rtde_is_a_lost_link_and_recover_builds_a_fresh_interface() -> None:
+    """ur_rtde 1.6.5 can crash its process when the link drops (docs/hardware.md, "Lost
+    links and ur_rtde crashes"): the control interface lives in a child process, so the
+    crash ends that process, not this one, and recover() builds a fresh interface in a
+    fresh process (ur_rtde's reconnect() is never called on the old one)."""
+    receive = FakeReceive()
+    clients: list[RtdeClient] = []
+
+    def control_factory(config: object) -> RtdeClient:
+        clients.append(RtdeClient("rtde_child_fakes:CrashingControl", (30,),
+                                  what="test_arm control interface (127.0.0.1)"))
+        return clients[-1]
+
+    clock = ManualClock()
+    arm = UrRtdeArm(arm_config(), SafetyEnvelope(LIMITS), clock,
+                    control_factory=control_factory, receive_factory=lambda c: receive,
+                    autostart=False)
+    try:
+        _, _, first = clients[0].counts()
+        run(arm, clock, 0.1)  # holding streams a servoJ every cycle: the 30th crashes
+        fault = arm.fault()
+        assert fault is not None and fault.kind is FaultKind.LOST_LINK
+        assert "servoJ failed: test_arm control interface (127.0.0.1): the ur_rtde client " \
+               "process ended (killed by SIGSEGV)" in fault.reason
+        recover_link(arm, clock)
+        assert arm.fault() is None and receive.reconnects == 1
+        run(arm, clock, 0.02)
+        servos, watchdog_hz, second = clients[0].counts()
+        assert second != first and clients[0].starts == 2 and len(clients) == 1
+        assert watchdog_hz == 2.0 and servos == 10 and arm.fault() is None  # streaming again
+    finally:
+        arm.close()
+    assert not clients[0].alive  # close() ended the child
 
 
 def test_recover_keeps_trying_an_unreachable_controller_then_says_so() -> None:
