@@ -7,10 +7,9 @@ the caller's thread: `RTDE::disconnect()` frees the socket (`socket_.reset()`), 
 then marks the connection closed, then `reconnect()`s. A receive thread that checked
 "connected" before the free and reads the socket after it dereferences a null pointer
 (`RTDE::isDataAvailable()`, SIGSEGV), in the middle of the library, with no lock that a
-caller could take: measured as about 1 run in 10 of the lost-link test
-(docs/hardware.md, "Lost links and ur_rtde crashes"). A segmentation fault ends the
-whole process: in-process, that is `bt-run` without `safe_stop` and without its run
-folder.
+caller could take (measured in docs/hardware.md, "Lost links and ur_rtde crashes"). A
+segmentation fault ends the whole process: in-process, that is `bt-run` without
+`safe_stop` and without its run folder.
 
 So every interface is built and called in a child process (multiprocessing, spawned):
 `RtdeClient` sends each call over a pipe and returns the child's answer. A child that
