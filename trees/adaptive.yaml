@@ -1,6 +1,6 @@
 bt_cable: 1
 name: adaptive
-doc: "Adaptive decluttering of an empty port: the wrist camera on the port axis, then assess, part, check, and go in again where the cables left lie"
+doc: "Adaptive decluttering of an empty port: the wrist camera on the port axis, then assess, part, check, and plan each retry from the cables left"
 params:
   retries: 2                  # attempts after the first, each on what the last one left
 root:

@@ -1,6 +1,6 @@
 bt_cable: 1
 name: adaptive_declutter
-doc: "Closed-loop decluttering: assess, comb across the cables and open across them, check; if cables are left, measure them while the prongs still hold the rest and go in again where they lie (bounded in attempts and sim time); escalate last"
+doc: "Closed-loop decluttering: assess, comb across the cables and open across them, check; if cables are left, measure them while the prongs still hold the rest and plan the next attempt from them (bounded in attempts and sim time); escalate last"
 params:
   # The approach: standoff and tilt as in p4_empty.yaml (docs/fidelity.md, "The
   # policies"); the aim point and the insertion depth come from the measured cables.
